@@ -1,0 +1,33 @@
+# azeec: make demo (set up + compile the example), make test (what CI runs).
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+AZEEC  := $(VENV)/bin/azeec
+OUT    ?= out
+
+.PHONY: setup demo test js examples avatar avatar-sheet sheet bench fuzz clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $@
+
+setup: $(VENV)/.installed
+
+tools/js/node_modules/.installed: tools/js/package.json tools/js/package-lock.json
+	npm ci --prefix tools/js --no-audit --no-fund
+	touch $@
+
+js: tools/js/node_modules/.installed
+
+demo: setup
+	@mkdir -p $(OUT)
+	$(AZEEC) compile examples/big-threatening.azee -o $(OUT)/big-threatening.glb
+	@echo "wrote $(OUT)/big-threatening.glb: open it in any glTF viewer"
+
+test: setup js
+	$(PY) -m pytest -q
+
+clean:
+	rm -rf $(OUT) .pytest_cache

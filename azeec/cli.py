@@ -1,0 +1,164 @@
+"""azeec's command line. Heavy modules load inside the commands that use them.
+
+Exit codes: 0 success (warnings allowed), 1 errors in the input, 2 usage
+error, 3 the output could not be written, 70 internal error (a bug).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from . import __version__
+from .diagnostics import CompileError, Diagnostic, Sources, render
+
+EXIT_OK, EXIT_INPUT, EXIT_USAGE, EXIT_OUTPUT, EXIT_INTERNAL = 0, 1, 2, 3, 70
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = _positive(text) if text.strip() not in ("0", "0.0") else 0.0
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="azeec", description="Compile AZee descriptions of sign-language utterances into glTF 2.0 "
+        "facial animation.", epilog="Exit codes: 0 ok, 1 errors in the input, 2 usage, 3 output not written.")
+    parser.add_argument("--version", action="version", version=f"azeec {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    def source_options(p):
+        p.add_argument("--notation", choices=("auto", "functional", "vertical"), default="auto",
+                       help="AZee notation of the input (default: detected)")
+        p.add_argument("--lexicon", action="append", type=Path, default=[], metavar="FILE",
+                       help="extra lexicon of signs and durations (TOML); may repeat")
+        p.add_argument("--rest", type=_non_negative, default=0.5, metavar="SECONDS",
+                       help="neutral face before, between and after utterances (default 0.5)")
+        p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
+
+    p = sub.add_parser("compile", help="compile an .azee file to a .glb animation")
+    p.add_argument("input", type=Path)
+    p.add_argument("-o", "--output", type=Path, help="output .glb (default: the input's name with .glb)")
+    p.add_argument("--sample", type=_positive, metavar="FPS",
+                   help="LINEAR keys resampled at FPS instead of exact CUBICSPLINE curves")
+    p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar instead of the built-in bust")
+    p.add_argument("--name", default="utterance", help="animation name in the file (default: utterance)")
+    source_options(p)
+
+    p = sub.add_parser("check", help="report diagnostics only")
+    p.add_argument("inputs", type=Path, nargs="+")
+    source_options(p)
+
+    sub.add_parser("rules", help="list the rules, their parameters and what they do")
+    sub.add_parser("morphs", help="list the morph set")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return COMMANDS[args.command](args)
+    except KeyboardInterrupt:
+        print("azeec: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: say so plainly, never dump a traceback on a user
+        if os.environ.get("AZEEC_DEBUG"):
+            raise
+        print(f"azeec: internal error: {type(exc).__name__}: {exc}\n"
+              "  = note: this is a bug in azeec; set AZEEC_DEBUG=1 for details", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+def _report(diagnostics: list[Diagnostic], sources: Sources, quiet: bool = False) -> None:
+    for d in diagnostics:
+        if quiet and not d.is_error:
+            continue
+        print(render(d, sources), file=sys.stderr)
+
+
+def _options(args, **extra):
+    from .compiler import Options
+    return Options(notation=args.notation, rest=args.rest, lexicons=tuple(args.lexicon), **extra)
+
+
+def cmd_compile(args) -> int:
+    from .compiler import compile_file
+    from .output import same_file, write_atomic
+
+    output = args.output or args.input.with_suffix(".glb")
+    sources = Sources()
+    if same_file(args.input, output) or any(same_file(p, output) for p in args.lexicon):
+        print(f"azeec: error[E303]: refusing to write the output over an input file: {output}", file=sys.stderr)
+        return EXIT_USAGE
+    options = _options(args, sample_fps=args.sample, avatar=args.avatar, animation_name=args.name)
+    try:
+        result = compile_file(args.input, options, sources)
+    except CompileError as exc:
+        _report(exc.diagnostics, sources)
+        return EXIT_INPUT
+    _report(result.diagnostics, sources, args.quiet)
+    try:
+        if output.parent and not output.parent.exists():
+            output.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(output, result.glb)
+    except OSError as exc:
+        print(f"azeec: error[E304]: cannot write {output}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_OUTPUT
+    return EXIT_OK
+
+
+def cmd_check(args) -> int:
+    from .compiler import compile_file
+
+    status = EXIT_OK
+    for path in args.inputs:
+        sources = Sources()
+        try:
+            result = compile_file(path, _options(args), sources, export=False)
+        except CompileError as exc:
+            _report(exc.diagnostics, sources)
+            status = EXIT_INPUT
+            continue
+        _report(result.diagnostics, sources, args.quiet)
+    return status
+
+
+def cmd_rules(args) -> int:
+    from .library import load_library
+
+    lib = load_library()
+    for rule in sorted(lib.rules.values(), key=lambda r: r.name):
+        print(f"{rule.signature():32} {rule.doc}")
+    print(f"\n{len(lib.signs)} lexical signs in the lexicon: " + ", ".join(sorted(lib.signs)))
+    return EXIT_OK
+
+
+def cmd_morphs(args) -> int:
+    from .morphset import load_morphset
+
+    ms = load_morphset()
+    print(f"{ms.title} ({len(ms.morphs)} morphs)")
+    for m in ms.morphs:
+        extra = f" (alternative of {m.alt_of})" if m.alt_of else ""
+        print(f"{m.id:18} {m.region:7} {m.side:5} {m.name}{extra}")
+    if ms.aliases:
+        print("\naliases: " + ", ".join(f"{a} -> {t}" for a, t in sorted(ms.aliases.items())))
+    return EXIT_OK
+
+
+COMMANDS = {"compile": cmd_compile, "check": cmd_check, "rules": cmd_rules, "morphs": cmd_morphs}

@@ -1,0 +1,78 @@
+"""The pipeline, stage by stage: parse -> resolve -> schedule -> keys -> export."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .diagnostics import CompileError, Diagnostic, Sources
+
+
+@dataclass(frozen=True)
+class Options:
+    notation: str = "auto"
+    rest: float = 0.5                 # seconds of neutral face around the utterances
+    sample_fps: float | None = None   # LINEAR resampling instead of CUBICSPLINE
+    lexicons: tuple[Path, ...] = ()
+    avatar: Path | None = None
+    animation_name: str = "utterance"
+
+
+@dataclass
+class Result:
+    module: object = None
+    score: object = None
+    timeline: object = None
+    keyframes: object = None
+    glb: bytes | None = None
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+
+
+def compile_source(text: str, file: str, options: Options = Options(), sources: Sources | None = None,
+                   export: bool = True) -> Result:
+    """Run the pipeline; raises CompileError with every error found."""
+    from .library import load_library
+    from .morphset import load_morphset
+    from .parse import parse
+    from .resolve import resolve
+
+    sources = sources if sources is not None else Sources()
+    sources.add(file, text)
+    result = Result()
+    library = load_library(list(options.lexicons))
+    for name, body in library.sources.items():
+        sources.add(name, body)
+    morphset = load_morphset()
+    result.module = parse(text, file, options.notation)
+    result.score = resolve(result.module, library, morphset, {file}, rest=options.rest)
+    result.diagnostics += result.score.diagnostics
+
+    from .keys import cubic_keys, sampled_keys
+    from .schedule import schedule
+
+    result.timeline = schedule(result.score, library, morphset)
+    result.diagnostics += result.timeline.diagnostics
+    if options.sample_fps:
+        result.keyframes = sampled_keys(result.timeline, options.sample_fps)
+    else:
+        result.keyframes = cubic_keys(result.timeline)
+    if export:
+        from .avatar import load_avatar
+        from .export import bind, export_glb
+
+        avatar = load_avatar(options.avatar)
+        bindings, problems = bind(avatar, result.keyframes)
+        result.diagnostics += problems
+        result.glb = export_glb(avatar, result.keyframes, bindings, options.animation_name)
+    return result
+
+
+def compile_file(path: Path, options: Options = Options(), sources: Sources | None = None,
+                 export: bool = True) -> Result:
+    from .diagnostics import error
+    try:
+        text = Path(path).read_text("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CompileError(error("E302", f"{path} is not UTF-8 text (byte {exc.start})")) from None
+    except OSError as exc:
+        raise CompileError(error("E301", f"cannot read {path}: {exc.strerror}")) from None
+    return compile_source(text, str(path), options, sources, export)

@@ -1,0 +1,188 @@
+"""Motion curves: eased moves of a morph weight over time, and their sums.
+
+A curve is built from `Ramp`s (one eased move from v0 to v1 over [t0, t1]);
+an `Envelope` strings ramps together with holds in between; a `MorphCurve`
+is the seed's weighted sum of every envelope that drives one morph, with the
+negative part of its antagonist added and the result clamped to the morph's
+range. Everything evaluates on numpy arrays, value and slope (per second).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+EPS = 1e-9
+
+
+def _linear(s):
+    return s, np.ones_like(s)
+
+
+def _cubic(s):
+    return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
+
+
+def _sine(s):
+    return 0.5 - 0.5 * np.cos(math.pi * s), 0.5 * math.pi * np.sin(math.pi * s)
+
+
+def _quintic(s):
+    return s ** 3 * (s * (6.0 * s - 15.0) + 10.0), 30.0 * s * s * (s - 1.0) ** 2
+
+
+# Each ease maps s in [0, 1] to [0, 1] with f(0) = 0, f(1) = 1; (value, slope).
+EASES = {"linear": _linear, "cubic": _cubic, "sine": _sine, "quintic": _quintic}
+# Eases that a cubic Hermite segment reproduces exactly.
+CUBIC_EXACT = frozenset({"linear", "cubic"})
+
+
+@dataclass(frozen=True)
+class Ramp:
+    t0: float
+    t1: float
+    v0: float
+    v1: float
+    ease: str = "cubic"
+
+    def eval(self, t: np.ndarray):
+        span = self.t1 - self.t0
+        s = np.clip((t - self.t0) / span, 0.0, 1.0) if span > 0 else np.ones_like(t)
+        f, df = EASES[self.ease](s)
+        value = self.v0 + (self.v1 - self.v0) * f
+        slope = (self.v1 - self.v0) * df / span if span > 0 else np.zeros_like(t)
+        return value, slope
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Ramps in time order; the value holds between and around them."""
+    ramps: tuple[Ramp, ...]
+
+    def eval(self, t: np.ndarray, side: float = 1.0):
+        """Value and one-sided slope (side +1: right, -1: left) at times t."""
+        t = np.asarray(t, dtype=float)
+        probe = t + side * EPS
+        value = np.full_like(t, self.ramps[0].v0)
+        slope = np.zeros_like(t)
+        for ramp in self.ramps:
+            after = probe >= ramp.t0
+            inside = after & (probe < ramp.t1)
+            v, s = ramp.eval(t)
+            value = np.where(after, v, value)
+            slope = np.where(inside, s, np.where(after, 0.0, slope))
+        return value, slope
+
+    def knots(self) -> list[float]:
+        return [t for r in self.ramps for t in (r.t0, r.t1)]
+
+    @property
+    def start(self) -> float:
+        return self.ramps[0].t0
+
+    @property
+    def end(self) -> float:
+        return self.ramps[-1].t1
+
+
+@dataclass(frozen=True)
+class Contribution:
+    """One rule's say on one morph: its envelope and where it came from."""
+    envelope: Envelope
+    weight: float
+    rule: str
+    origin: str
+    block: str
+
+
+@dataclass(frozen=True)
+class MorphCurve:
+    morph: str
+    own: tuple[Contribution, ...]
+    antagonist: str | None = None
+    borrowed: tuple[Contribution, ...] = ()   # the antagonist's contributions
+    low: float = 0.0
+    high: float = 1.0
+
+    @staticmethod
+    def _sum(contributions, t, side):
+        value = np.zeros_like(t)
+        slope = np.zeros_like(t)
+        for c in contributions:
+            v, s = c.envelope.eval(t, side)
+            value += v
+            slope += s
+        return value, slope
+
+    def raw(self, t: np.ndarray, side: float = 1.0):
+        """The weighted sum before clamping: own net plus the antagonist's deficit."""
+        t = np.asarray(t, dtype=float)
+        value, slope = self._sum(self.own, t, side)
+        if self.antagonist is None:
+            return value, slope
+        probe_v, _ = self._sum(self.own, t + side * EPS, side)
+        keep = probe_v > 0
+        value, slope = np.where(keep, value, 0.0), np.where(keep, slope, 0.0)
+        if self.borrowed:
+            bv, bs = self._sum(self.borrowed, t, side)
+            probe_b, _ = self._sum(self.borrowed, t + side * EPS, side)
+            deficit = probe_b < 0
+            value = value + np.where(deficit, -bv, 0.0)
+            slope = slope + np.where(deficit, -bs, 0.0)
+        return value, slope
+
+    def eval(self, t: np.ndarray, side: float = 1.0):
+        """Value and one-sided slope of the morph weight as a viewer should show it."""
+        t = np.asarray(t, dtype=float)
+        value, slope = self.raw(t, side)
+        probe, _ = self.raw(t + side * EPS, side)
+        clamped = (probe > self.high) | (probe < self.low)
+        return np.clip(value, self.low, self.high), np.where(clamped, 0.0, slope)
+
+    def value(self, t) -> np.ndarray:
+        return self.eval(np.atleast_1d(np.asarray(t, dtype=float)))[0]
+
+    def knots(self) -> list[float]:
+        return sorted({k for c in self.own + self.borrowed for k in c.envelope.knots()})
+
+    def kinks(self, a: float, b: float, samples: int = 32) -> list[float]:
+        """Times in (a, b) where a sum crosses zero or a bound: the curve bends there."""
+        t = np.linspace(a, b, samples + 1)
+        found: list[float] = []
+        probes = [lambda x: self.raw(x)[0] - self.high, lambda x: self.raw(x)[0] - self.low]
+        if self.antagonist is not None:
+            probes.append(lambda x: self._sum(self.own, x, 1.0)[0])
+            if self.borrowed:
+                probes.append(lambda x: self._sum(self.borrowed, x, 1.0)[0])
+        for probe in probes:
+            y = probe(t)
+            for i in np.nonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)[0]:
+                found.append(_bisect(probe, t[i], t[i + 1]))
+        return sorted(found)
+
+    def sources(self) -> tuple[Contribution, ...]:
+        return self.own + self.borrowed
+
+
+def _bisect(f, lo: float, hi: float) -> float:
+    flo = f(np.array([lo]))[0]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        fm = f(np.array([mid]))[0]
+        if (fm < 0) == (flo < 0):
+            lo, flo = mid, fm
+        else:
+            hi = mid
+        if hi - lo < 1e-10:
+            break
+    return 0.5 * (lo + hi)
+
+
+def hermite(t: np.ndarray, t0: float, t1: float, v0: float, v1: float, m0: float, m1: float) -> np.ndarray:
+    """The glTF CUBICSPLINE segment between two keys (slopes per second)."""
+    h = t1 - t0
+    s = (t - t0) / h
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * v0 + h * (s3 - 2 * s2 + s) * m0
+            + (-2 * s3 + 3 * s2) * v1 + h * (s3 - s2) * m1)

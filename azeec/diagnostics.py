@@ -1,0 +1,130 @@
+"""Diagnostics: every problem azeec reports has a stable code, a severity, a
+location and a plain-language message, rendered like a compiler's.
+
+The codes are listed, with examples, in docs/diagnostics.md.
+"""
+from __future__ import annotations
+
+import difflib
+import enum
+from dataclasses import dataclass, field
+
+
+class Severity(enum.Enum):
+    ERROR = "error"
+    WARNING = "warning"
+    NOTE = "note"
+
+
+@dataclass(frozen=True, order=True)
+class Span:
+    """A region of a source file; lines and columns start at 1."""
+
+    file: str
+    line: int
+    column: int
+    end_line: int = 0
+    end_column: int = 0
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.column}"
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    code: str
+    severity: Severity
+    message: str
+    span: Span | None = None
+    hint: str | None = None
+    notes: tuple[str, ...] = ()
+
+    @property
+    def is_error(self) -> bool:
+        return self.severity is Severity.ERROR
+
+
+def error(code: str, message: str, span: Span | None = None, hint: str | None = None,
+          notes: tuple[str, ...] = ()) -> Diagnostic:
+    return Diagnostic(code, Severity.ERROR, message, span, hint, notes)
+
+
+def warning(code: str, message: str, span: Span | None = None, hint: str | None = None,
+            notes: tuple[str, ...] = ()) -> Diagnostic:
+    return Diagnostic(code, Severity.WARNING, message, span, hint, notes)
+
+
+class CompileError(Exception):
+    """Raised by a stage that cannot go on; carries every error it found."""
+
+    def __init__(self, diagnostics: list[Diagnostic] | Diagnostic):
+        if isinstance(diagnostics, Diagnostic):
+            diagnostics = [diagnostics]
+        self.diagnostics = list(diagnostics)
+        super().__init__("; ".join(d.message for d in self.diagnostics))
+
+
+@dataclass
+class Sources:
+    """The text of every file read in a run, so diagnostics can quote it."""
+
+    texts: dict[str, str] = field(default_factory=dict)
+
+    def add(self, name: str, text: str) -> None:
+        self.texts[name] = text
+
+    def line(self, name: str, line: int) -> str | None:
+        text = self.texts.get(name)
+        if text is None:
+            return None
+        lines = text.splitlines()
+        if 1 <= line <= len(lines):
+            return lines[line - 1]
+        return None
+
+
+def nearest(name: str, candidates, n: int = 3) -> list[str]:
+    """The closest known names, for 'did you mean' hints."""
+    pool = sorted(set(candidates))
+    close = difflib.get_close_matches(name, pool, n=n, cutoff=0.6)
+    if not close:
+        lowered = {c.lower(): c for c in pool}
+        close = [lowered[c] for c in difflib.get_close_matches(name.lower(), list(lowered), n=n, cutoff=0.5)]
+    return close
+
+
+def did_you_mean(name: str, candidates, quote: str = "") -> str | None:
+    close = nearest(name, candidates)
+    if not close:
+        return None
+    return "did you mean " + " or ".join(f"{quote}{c}" for c in close) + "?"
+
+
+MAX_QUOTED_LINE = 200
+
+
+def render(diag: Diagnostic, sources: Sources | None = None) -> str:
+    """`file:line:col: error[CODE]: message`, then the line with a caret."""
+    where = f"{diag.span}: " if diag.span else "azeec: "
+    out = [f"{where}{diag.severity.value}[{diag.code}]: {diag.message}"]
+    if diag.span and sources is not None:
+        text = sources.line(diag.span.file, diag.span.line)
+        if text is not None:
+            col = max(diag.span.column, 1)
+            if len(text) > MAX_QUOTED_LINE:
+                lo = max(0, col - 1 - MAX_QUOTED_LINE // 2)
+                text = text[lo:lo + MAX_QUOTED_LINE]
+                col -= lo
+            width = 1
+            if diag.span.end_line == diag.span.line and diag.span.end_column > diag.span.column:
+                width = diag.span.end_column - diag.span.column
+            width = max(1, min(width, len(text) - col + 1 if len(text) >= col else 1))
+            gutter = f"{diag.span.line:>4} | "
+            pad = "".join("\t" if ch == "\t" else " " for ch in text[:col - 1])
+            out.append(gutter + text)
+            out.append(" " * (len(gutter) - 2) + "| " + pad + "^" * width)
+    if diag.hint:
+        out.append(f"  = hint: {diag.hint}")
+    for note in diag.notes:
+        out.append(f"  = note: {note}")
+    return "\n".join(out)

@@ -1,0 +1,220 @@
+"""The rule library: AZee definitions (templates/*.azee), the lexicon of
+lexical signs (templates/lexicon.toml) and motion templates (templates/motion.toml).
+
+All of it is data a linguist edits; this module only reads and checks it.
+"""
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import syntax as ast
+from .diagnostics import CompileError, Diagnostic, Span, error
+from .parse import NATIVE_OPERATORS, parse_definitions
+from .resources import data, data_files
+
+DEFAULT_SIGN_DURATION = 1.0
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: ast.Expr | None    # None: 'nodefault, the argument is required
+
+
+@dataclass(frozen=True)
+class Rule:
+    name: str
+    params: tuple[Param, ...]
+    body: ast.Expr
+    doc: str
+    span: Span
+
+    def signature(self) -> str:
+        parts = [p.name if p.default is None else f"{p.name}?" for p in self.params]
+        return f"{self.name}({', '.join(parts)})"
+
+
+@dataclass(frozen=True)
+class Sign:
+    gloss: str
+    duration: float
+    source: str
+    meaning: str = ""
+
+
+@dataclass
+class Library:
+    rules: dict[str, Rule] = field(default_factory=dict)
+    signs: dict[str, Sign] = field(default_factory=dict)
+    motions: dict[str, dict] = field(default_factory=dict)
+    settings: dict[str, float] = field(default_factory=dict)
+    sources: dict[str, str] = field(default_factory=dict)
+
+    def names(self) -> list[str]:
+        return sorted(set(self.rules) | set(self.signs))
+
+
+def load_library(extra_lexicons: list[Path] = (), extra_rules: list[Path] = ()) -> Library:
+    """The built-in templates, then the user's files on top."""
+    lib = Library()
+    for resource in data_files("templates", ".azee"):
+        _add_rules(lib, resource.read_text("utf-8"), f"templates/{resource.name}")
+    for path in extra_rules:
+        _add_rules(lib, _read(path), str(path))
+    lexicon = data("templates").joinpath("lexicon.toml")
+    _add_signs(lib, lexicon.read_text("utf-8"), "templates/lexicon.toml")
+    for path in extra_lexicons:
+        _add_signs(lib, _read(path), str(path))
+    motion = data("templates").joinpath("motion.toml")
+    _add_motions(lib, motion.read_text("utf-8"), "templates/motion.toml")
+    check_cycles(lib)
+    return lib
+
+
+def _read(path: Path) -> str:
+    try:
+        return Path(path).read_text("utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CompileError(error("E301", f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}")) from None
+
+
+def _add_rules(lib: Library, text: str, file: str) -> None:
+    lib.sources[file] = text
+    problems: list[Diagnostic] = []
+    for definition in parse_definitions(text, file):
+        try:
+            rule = _rule(definition)
+        except CompileError as exc:
+            problems += exc.diagnostics
+            continue
+        if rule.name in NATIVE_OPERATORS:
+            problems.append(error("E402", f"{rule.name} is a native operator and cannot be redefined", rule.span))
+            continue
+        lib.rules[rule.name] = rule
+    if problems:
+        raise CompileError(problems)
+
+
+def _rule(definition: ast.Definition) -> Rule:
+    """`azop 'p1 'nodefault 'p2 <default> ... <body>`: pairs, then the body."""
+    items = list(definition.body.args)
+    if not items:
+        raise CompileError(error("E402", f"the definition of {definition.name} has no body", definition.body.span))
+    *head, body = items
+    params: list[Param] = []
+    i = 0
+    while i < len(head):
+        arg = head[i]
+        if arg.name is not None:
+            default = None if _is_nodefault(arg.value) else arg.value
+            params.append(Param(arg.name, default))
+            i += 1
+            continue
+        if not isinstance(arg.value, ast.Symbol):
+            raise CompileError(error("E402", f"expected a parameter name ('name) in azop, found "
+                                     f"{ast.describe(arg.value)}", arg.span))
+        if i + 1 >= len(head):
+            raise CompileError(error("E402", f"parameter '{arg.value.name} needs 'nodefault or a default value",
+                                     arg.span))
+        value = head[i + 1].value
+        params.append(Param(arg.value.name, None if _is_nodefault(value) else value))
+        i += 2
+    if body.name is not None:
+        raise CompileError(error("E402", "the last item of azop must be the body", body.span))
+    names = [p.name for p in params]
+    if len(set(names)) != len(names):
+        raise CompileError(error("E402", f"{definition.name} declares a parameter twice", definition.span))
+    return Rule(definition.name, tuple(params), body.value, definition.doc, definition.span)
+
+
+def _is_nodefault(value: ast.Expr) -> bool:
+    return isinstance(value, ast.Symbol) and value.name == "nodefault"
+
+
+def _toml(text: str, file: str) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        line = getattr(exc, "lineno", 1) or 1
+        col = getattr(exc, "colno", 1) or 1
+        raise CompileError(error("E403", f"malformed TOML: {str(exc).split(' (at')[0]}", Span(file, line, col))) from None
+
+
+def _add_signs(lib: Library, text: str, file: str) -> None:
+    """`[signs]` with `gloss = seconds` or `gloss = {duration = s, meaning = "..."}`."""
+    lib.sources[file] = text
+    doc = _toml(text, file)
+    signs = doc.get("signs", {})
+    if not isinstance(signs, dict):
+        raise CompileError(error("E403", "the lexicon needs a [signs] table", Span(file, 1, 1)))
+    lines = text.splitlines()
+    for gloss, entry in signs.items():
+        meaning = ""
+        if isinstance(entry, dict):
+            meaning = str(entry.get("meaning", ""))
+            entry = entry.get("duration")
+        if isinstance(entry, bool) or not isinstance(entry, (int, float)) or not 0 < entry <= 60:
+            raise CompileError(error("E403", f"sign {gloss!r} needs a duration in seconds between 0 and 60",
+                                     Span(file, _line_of(lines, gloss), 1)))
+        lib.signs[gloss] = Sign(gloss, float(entry), file, meaning)
+
+
+def _line_of(lines: list[str], key: str) -> int:
+    for number, line in enumerate(lines, 1):
+        if line.strip().startswith((key, f'"{key}"')):
+            return number
+    return 1
+
+
+def _add_motions(lib: Library, text: str, file: str) -> None:
+    lib.sources[file] = text
+    doc = _toml(text, file)
+    lib.settings.update({k: float(v) for k, v in doc.get("settings", {}).items()})
+    for name, template in doc.get("motion", {}).items():
+        lib.motions[name] = dict(template)
+
+
+def references(expr: ast.Expr) -> set[str]:
+    """Names applied anywhere inside an expression (iteratively: bodies may be deep)."""
+    found: set[str] = set()
+    stack = [expr]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, ast.Apply):
+            found.add(node.name)
+            stack.extend(a.value for a in node.args)
+    return found
+
+
+def check_cycles(lib: Library) -> None:
+    """AZee has no conditionals, so a rule that reaches itself never ends."""
+    graph = {name: sorted(references(rule.body) & set(lib.rules)) for name, rule in lib.rules.items()}
+    state: dict[str, int] = {}
+    problems: list[Diagnostic] = []
+    for root in sorted(graph):
+        if state.get(root):
+            continue
+        stack = [(root, iter(graph[root]))]
+        path = [root]
+        state[root] = 1
+        while stack:
+            node, children = stack[-1]
+            child = next(children, None)
+            if child is None:
+                state[node] = 2
+                stack.pop()
+                path.pop()
+                continue
+            if state.get(child) == 1:
+                cycle = path[path.index(child):] + [child]
+                problems.append(error("E107", "these rules expand into each other forever: " + " -> ".join(cycle),
+                                      lib.rules[child].span,
+                                      hint="a rule cannot use itself, directly or through other rules"))
+            elif not state.get(child):
+                state[child] = 1
+                stack.append((child, iter(graph[child])))
+                path.append(child)
+    if problems:
+        raise CompileError(problems)

@@ -1,0 +1,78 @@
+"""Morph sets: the named facial morphs a rule may constrain (morphsets/*.toml)."""
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+
+from .diagnostics import CompileError, Span, error, nearest
+from .resources import data
+
+
+@dataclass(frozen=True)
+class Morph:
+    id: str
+    name: str
+    region: str
+    side: str
+    au: int | None = None
+    alt_of: str | None = None
+    antagonist: str | None = None
+    low: float = 0.0
+    high: float = 1.0
+
+
+@dataclass(frozen=True)
+class MorphSet:
+    name: str
+    title: str
+    morphs: tuple[Morph, ...]
+    aliases: dict[str, str]
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        return tuple(m.id for m in self.morphs)
+
+    def get(self, morph_id: str) -> Morph:
+        return self._by_id[morph_id]
+
+    def canonical(self, name: str) -> str | None:
+        """The morph id a name stands for: an id, an alias, or None."""
+        if name in self._by_id:
+            return name
+        return self.aliases.get(name)
+
+    def suggestions(self, name: str) -> list[str]:
+        return nearest(name, list(self._by_id) + list(self.aliases))
+
+    def __post_init__(self):
+        object.__setattr__(self, "_by_id", {m.id: m for m in self.morphs})
+
+
+def load_morphset(name: str = "azee94") -> MorphSet:
+    resource = data("morphsets").joinpath(f"{name}.toml")
+    text = resource.read_text("utf-8")
+    return parse_morphset(text, f"morphsets/{name}.toml")
+
+
+def parse_morphset(text: str, file: str) -> MorphSet:
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CompileError(error("E401", f"malformed morph set: {exc}", Span(file, 1, 1))) from None
+    morphs = []
+    for entry in doc.get("morph", []):
+        try:
+            low, high = entry.get("range", (0.0, 1.0))
+            morphs.append(Morph(entry["id"], entry["name"], entry["region"], entry.get("side", "both"),
+                                entry.get("au"), entry.get("alt_of"), entry.get("antagonist"),
+                                float(low), float(high)))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CompileError(error("E401", f"malformed morph entry {entry!r}: {exc}", Span(file, 1, 1))) from None
+    ids = [m.id for m in morphs]
+    if len(set(ids)) != len(ids):
+        raise CompileError(error("E401", "a morph id is listed twice", Span(file, 1, 1)))
+    for m in morphs:
+        if m.antagonist and m.antagonist not in ids:
+            raise CompileError(error("E401", f"morph {m.id}'s antagonist {m.antagonist} is not in the set",
+                                     Span(file, 1, 1)))
+    return MorphSet(doc.get("name", file), doc.get("title", ""), tuple(morphs), dict(doc.get("aliases", {})))

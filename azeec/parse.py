@@ -1,0 +1,344 @@
+"""Parse: AZee source text, in either notation, into the syntax tree.
+
+The grammars live in grammar/*.lark. Both notations give the same tree, so
+`big-threatening(hot())` and its vertical form compile to the same file.
+"""
+from __future__ import annotations
+
+import functools
+import re
+from importlib import resources
+
+from lark import Lark, Token, Transformer_NonRecursive, v_args
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+from lark.indenter import DedentError, Indenter
+
+from . import syntax as ast
+from .diagnostics import CompileError, Span, error
+
+NATIVE_OPERATORS = ("azop", "sync", "key", "cstr", "morph")
+
+FRIENDLY_TERMINALS = {
+    "LPAR": '"("', "RPAR": '")"', "COMMA": '","', "COLON": '":"',
+    "NAME": "a rule or sign name", "NUMBER": "a number", "STRING": "a string",
+    "SYMBOL": "a quoted name ('x)", "REF": "a reference (^x)", "BONE": "a bone (!x)",
+    "SITE": "a site (@X)", "ATOM": "an atom (.x)", "RULE": "a rule (:x)",
+    "WORD": "an operator", "_NL": "the end of the line", "_INDENT": "an indented line",
+    "_DEDENT": "a less indented line", "$END": "the end of the file",
+}
+
+
+class _AzeeIndenter(Indenter):
+    NL_type = "_NL"
+    OPEN_PAREN_types: list[str] = []
+    CLOSE_PAREN_types: list[str] = []
+    INDENT_type = "_INDENT"
+    DEDENT_type = "_DEDENT"
+    tab_len = 8
+
+
+@functools.cache
+def _parser(notation: str) -> Lark:
+    text = resources.files("azeec.grammar").joinpath(f"{notation}.lark").read_text("utf-8")
+    options = dict(parser="lalr", propagate_positions=True, maybe_placeholders=False)
+    if notation == "vertical":
+        options["postlex"] = _AzeeIndenter()
+    return Lark(text, **options)
+
+
+def _span(file: str, item) -> Span:
+    """Span of a token or of a tree's meta."""
+    return Span(file, item.line, item.column, item.end_line or item.line, item.end_column or item.column + 1)
+
+
+def _number(token: Token, file: str) -> ast.Number:
+    return ast.Number(_span(file, token), float(token), str(token))
+
+
+def _leaf(kind: str, token: Token, file: str) -> ast.Expr:
+    span = _span(file, token)
+    text = str(token)
+    match kind:
+        case "number":
+            return _number(token, file)
+        case "string":
+            return ast.String(span, _unescape(text[1:-1]))
+        case "symbol":
+            return ast.Symbol(span, text[1:])
+        case "ref":
+            return ast.Ref(span, text[1:])
+        case "bone":
+            return ast.Bone(span, text[1:])
+        case "site":
+            return ast.Site(span, text[1:])
+        case "atom":
+            return ast.Atom(span, text[1:])
+    raise AssertionError(kind)
+
+
+def _unescape(body: str) -> str:
+    return re.sub(r"\\(.)", lambda m: {"n": "\n", "t": "\t"}.get(m.group(1), m.group(1)), body)
+
+
+def _rule_name(text: str) -> str:
+    return text[1:] if text.startswith(":") else text
+
+
+class _Functional(Transformer_NonRecursive):
+    def __init__(self, file: str):
+        super().__init__()
+        self.file = file
+
+    def start(self, items):
+        return list(items)
+
+    def call(self, items):
+        name, *args = items
+        return ast.Apply(_span(self.file, name), _rule_name(str(name)), tuple(args))
+
+    def bare_name(self, items):
+        (name,) = items
+        return ast.Apply(_span(self.file, name), _rule_name(str(name)), ())
+
+    @v_args(meta=True)
+    def named_arg(self, meta, items):
+        name, value = items
+        return ast.Arg(str(name).lstrip(":"), value, _span(self.file, meta))
+
+    @v_args(meta=True)
+    def positional_arg(self, meta, items):
+        (value,) = items
+        return ast.Arg(None, value, value.span)
+
+    def __default__(self, data, children, meta):
+        if data in ("number", "string", "symbol", "ref", "bone", "site", "atom"):
+            return _leaf(data, children[0], self.file)
+        raise AssertionError(data)
+
+
+class _VerticalItem:
+    """A line and its indented lines, before they become syntax nodes."""
+
+    __slots__ = ("kind", "token", "children")
+
+    def __init__(self, kind, token, children):
+        self.kind, self.token, self.children = kind, token, children
+
+
+class _Vertical(Transformer_NonRecursive):
+    def __init__(self, file: str):
+        super().__init__()
+        self.file = file
+
+    def start(self, items):
+        return list(items)
+
+    def item(self, items):
+        (kind, token), *children = items
+        return _VerticalItem(kind, token, children)
+
+    def __default__(self, data, children, meta):
+        return (data, children[0])
+
+
+def _vertical_to_ast(item: _VerticalItem, file: str) -> ast.Expr:
+    """Turn the line tree into syntax nodes, without recursion (deep files)."""
+    # Post-order walk: each entry is (item, converted-children-or-None).
+    results: dict[int, ast.Expr | ast.Arg] = {}
+    stack = [(item, False)]
+    while stack:
+        node, done = stack.pop()
+        if not done:
+            stack.append((node, True))
+            stack.extend((c, False) for c in reversed(node.children))
+            continue
+        results[id(node)] = _vertical_node(node, [results.pop(id(c)) for c in node.children], file)
+    return results[id(item)]
+
+
+def _vertical_node(node: _VerticalItem, children: list, file: str):
+    span = _span(file, node.token)
+    text = str(node.token)
+    if node.kind == "symbol" and children:
+        if len(children) != 1 or isinstance(children[0], ast.Arg):
+            raise CompileError(error(
+                "E005", f"the named argument '{text[1:]} takes exactly one value, found {len(children)}",
+                span, hint="put each value under its own 'name line"))
+        return ast.Arg(text[1:], children[0], span)
+    if node.kind in ("rule", "word"):
+        args = tuple(c if isinstance(c, ast.Arg) else ast.Arg(None, c, c.span) for c in children)
+        return ast.Apply(span, _rule_name(text), args)
+    if children:
+        raise CompileError(error(
+            "E004", f"{FRIENDLY_TERMINALS.get(node.token.type, node.token.type)} cannot have indented lines under it",
+            children[0].span if not isinstance(children[0], ast.Arg) else children[0].span,
+            hint="indent arguments under a rule (:name) or an operator"))
+    return _leaf(node.kind, node.token, file)
+
+
+FUNCTIONAL_HINT = re.compile(r"[(),]")
+
+
+def detect_notation(text: str) -> str:
+    """Functional if a code line has parentheses or commas; vertical if lines
+    are indented or start with a sigil; functional (bare sign names) otherwise."""
+    vertical = False
+    for line in text.splitlines():
+        code = _strip_comment(line)
+        if FUNCTIONAL_HINT.search(code):
+            return "functional"
+        stripped = code.strip()
+        if stripped and (code[0] in " \t" or stripped[0] in ":'"):
+            vertical = True
+    return "vertical" if vertical else "functional"
+
+
+def _strip_comment(line: str) -> str:
+    out, quote = [], False
+    for ch in line:
+        if ch == '"':
+            quote = not quote
+        if ch == "#" and not quote:
+            break
+        out.append(ch)
+    return "".join(out)
+
+
+def parse(text: str, file: str, notation: str = "auto") -> ast.Module:
+    """Parse one source file into its utterances."""
+    if notation == "auto":
+        notation = detect_notation(text)
+    if notation == "functional":
+        tree = _run(text, file, notation)
+        utterances = _Functional(file).transform(tree)
+    elif notation == "vertical":
+        tree = _run(text, file, notation)
+        items = _Vertical(file).transform(tree)
+        utterances = [_vertical_to_ast(i, file) for i in items]
+    else:
+        raise ValueError(notation)
+    return ast.Module(file, notation, tuple(utterances))
+
+
+def parse_definitions(text: str, file: str) -> list[ast.Definition]:
+    """A template file: `name` lines, each followed by its `azop` definition."""
+    module = parse(text, file, "vertical")
+    lines = text.splitlines()
+    defs: list[ast.Definition] = []
+    items = list(module.utterances)
+    i = 0
+    while i < len(items):
+        head = items[i]
+        if not (isinstance(head, ast.Apply) and not head.args and head.name not in NATIVE_OPERATORS):
+            raise CompileError(error("E006", f"expected the name of a rule definition, found {ast.describe(head)}",
+                                     head.span, hint="a definition is a name line followed by `azop`"))
+        body = items[i + 1] if i + 1 < len(items) else None
+        if not (isinstance(body, ast.Apply) and body.name == "azop"):
+            where = body.span if body is not None else head.span
+            raise CompileError(error("E006", f"the definition of {head.name} needs `azop` on the next line",
+                                     where))
+        defs.append(ast.Definition(head.name, body, head.span, _doc_comment(lines, head.span.line)))
+        i += 2
+    return defs
+
+
+def _doc_comment(lines: list[str], line: int) -> str:
+    """The `#` comment lines right above a definition are its description."""
+    doc: list[str] = []
+    j = line - 2
+    while j >= 0 and lines[j].lstrip().startswith("#"):
+        doc.append(lines[j].lstrip()[1:].strip())
+        j -= 1
+    return " ".join(reversed(doc)).strip()
+
+
+def _run(text: str, file: str, notation: str):
+    source = text if text.endswith("\n") else text + "\n"
+    if notation == "vertical":
+        _check_first_line(source, file)
+    try:
+        return _parser(notation).parse(source)
+    except UnexpectedInput as exc:
+        raise CompileError(_syntax_error(exc, source, file, notation)) from None
+    except DedentError as exc:
+        line = _dedent_line(source, str(exc))
+        raise CompileError(error(
+            "E003", "this line's indentation does not match any enclosing line",
+            Span(file, line, 1, line, 2) if line else None,
+            hint="indent by the same amount as a line above it")) from None
+
+
+def _check_first_line(source: str, file: str) -> None:
+    for number, line in enumerate(source.splitlines(), 1):
+        code = _strip_comment(line)
+        if code.strip():
+            if code[0] in " \t":
+                raise CompileError(error("E003", "the first line of a file must not be indented",
+                                         Span(file, number, 1, number, 2)))
+            return
+
+
+def _dedent_line(source: str, message: str) -> int | None:
+    """Lark's DedentError gives no position; find the first inconsistent line."""
+    stack = [0]
+    for number, line in enumerate(source.splitlines(), 1):
+        code = _strip_comment(line)
+        if not code.strip():
+            continue
+        width = len(code) - len(code.lstrip(" \t"))
+        width = code[:width].count(" ") + 8 * code[:width].count("\t")
+        if width > stack[-1]:
+            stack.append(width)
+        else:
+            while width < stack[-1]:
+                stack.pop()
+            if width != stack[-1]:
+                return number
+    return None
+
+
+def _syntax_error(exc: UnexpectedInput, source: str, file: str, notation: str):
+    line, column = exc.line, exc.column
+    if isinstance(exc, UnexpectedEOF) or (isinstance(exc, UnexpectedToken) and exc.token.type == "$END"):
+        lines = source.splitlines() or [""]
+        line, column = len(lines), len(lines[-1]) + 1
+        expected = _expected(exc)
+        return error("E002", "the file ends in the middle of an expression",
+                     Span(file, line, column, line, column + 1),
+                     hint=f"expected {expected}" if expected else None)
+    if isinstance(exc, UnexpectedCharacters):
+        char = source[exc.pos_in_stream] if exc.pos_in_stream < len(source) else ""
+        hint = None
+        if char == "?":
+            hint = "template variables (?x) are not supported in utterances"
+        elif notation == "vertical" and char in "(),":
+            hint = "this looks like functional notation; the vertical notation takes one token per line"
+        return error("E001", f"unexpected character {char!r}", Span(file, line, column, line, column + 1),
+                     hint=hint)
+    token = exc.token
+    expected = _expected(exc)
+    if token.type in ("_NL", "_INDENT", "_DEDENT"):
+        found = FRIENDLY_TERMINALS[token.type]
+    else:
+        found = f"`{token}`"
+    hint = f"expected {expected}" if expected else None
+    if notation == "vertical" and token.type != "_NL" and "_NL" in (exc.expected or ()):
+        hint = "the vertical notation takes one token per line"
+    width = max(1, len(str(token)))
+    return error("E001", f"unexpected {found}", Span(file, line, column, line, column + width), hint=hint)
+
+
+VALUE_TERMINALS = {"NAME", "NUMBER", "STRING", "SYMBOL", "REF", "BONE", "SITE", "ATOM", "RULE", "WORD"}
+
+
+def _expected(exc) -> str:
+    terminals = {t for t in (getattr(exc, "expected", None) or ()) if not t.startswith("__")}
+    values = terminals & VALUE_TERMINALS
+    names = sorted({FRIENDLY_TERMINALS.get(t, t) for t in terminals - VALUE_TERMINALS})
+    if len(values) >= 4:
+        names.append("an expression")
+    else:
+        names += sorted(FRIENDLY_TERMINALS.get(t, t) for t in values)
+    if not names:
+        return ""
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]

@@ -1,0 +1,237 @@
+"""Small headless renderer for azeec glb files (moderngl with EGL, no display needed).
+
+Morph targets are applied on the CPU with numpy, normals are recomputed after
+morphing, and the face is lit by a key and a fill light with vertex colours times
+the material base colour.  Used by `tools/avatar/sheet.py` for the morph contact
+sheet; moderngl and PIL are imported inside functions so that importing azeec
+stays light.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
+_NORMALISE = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
+
+
+def read_accessor(gl, blob: bytes, index: int) -> np.ndarray:
+    """Decode accessor `index` to a dense array, sparse entries applied."""
+    acc = gl.accessors[index]
+    width = _WIDTH[acc.type]
+    dtype = np.dtype(_COMPONENTS[acc.componentType])
+
+    def view_array(view_index, offset, dt, count, w):
+        bv = gl.bufferViews[view_index]
+        start = (bv.byteOffset or 0) + (offset or 0)
+        stride = bv.byteStride or dt.itemsize * w
+        if stride == dt.itemsize * w:
+            return np.frombuffer(blob, dt, count * w, start).reshape(count, w)
+        rows = np.lib.stride_tricks.as_strided(
+            np.frombuffer(blob, np.uint8, offset=start), (count, dt.itemsize * w), (stride, 1))
+        return rows.copy().view(dt).reshape(count, w)
+
+    if acc.bufferView is None:
+        out = np.zeros((acc.count, width), dtype)
+    else:
+        out = view_array(acc.bufferView, acc.byteOffset, dtype, acc.count, width).copy()
+    if acc.sparse is not None:
+        sp = acc.sparse
+        idx = view_array(sp.indices.bufferView, sp.indices.byteOffset, np.dtype(_COMPONENTS[sp.indices.componentType]),
+                         sp.count, 1)[:, 0]
+        out[idx.astype(np.int64)] = view_array(sp.values.bufferView, sp.values.byteOffset, dtype, sp.count, width)
+    if acc.normalized and acc.componentType in _NORMALISE:
+        out = out.astype(np.float32) / _NORMALISE[acc.componentType]
+    return out
+
+
+@dataclass
+class Primitive:
+    positions: np.ndarray            # (n, 3) float32
+    triangles: np.ndarray            # (m, 3) int
+    colours: np.ndarray              # (n, 3) linear RGB
+    targets: list[np.ndarray] = field(default_factory=list)   # one (n, 3) delta per morph
+
+
+@dataclass
+class Model:
+    """The first mesh of a glb that has morph targets (else the first mesh)."""
+    primitives: list[Primitive]
+    target_names: list[str]
+
+    def morphed(self, weights: dict[str, float] | None = None) -> list[np.ndarray]:
+        weights = weights or {}
+        unknown = set(weights) - set(self.target_names)
+        if unknown:
+            raise KeyError(f"unknown morph targets: {sorted(unknown)}")
+        active = [(self.target_names.index(k), float(w)) for k, w in weights.items() if w]
+        out = []
+        for p in self.primitives:
+            pos = p.positions.astype(np.float64)
+            for k, w in active:
+                pos = pos + w * p.targets[k]
+            out.append(pos)
+        return out
+
+
+def load_model(glb_path: str | Path) -> Model:
+    import pygltflib
+
+    gl = pygltflib.GLTF2().load(str(glb_path))
+    blob = gl.binary_blob()
+    meshes = gl.meshes or []
+    mesh = next((m for m in meshes if any(p.targets for p in m.primitives)), meshes[0])
+    prims = []
+    for p in mesh.primitives:
+        pos = read_accessor(gl, blob, p.attributes.POSITION).astype(np.float32)
+        if p.indices is not None:
+            tris = read_accessor(gl, blob, p.indices).reshape(-1, 3).astype(np.int64)
+        else:
+            tris = np.arange(len(pos)).reshape(-1, 3)
+        base = [1.0, 1.0, 1.0]
+        if p.material is not None and gl.materials[p.material].pbrMetallicRoughness:
+            base = (gl.materials[p.material].pbrMetallicRoughness.baseColorFactor or base)[:3]
+        if p.attributes.COLOR_0 is not None:
+            col = read_accessor(gl, blob, p.attributes.COLOR_0)[:, :3].astype(np.float32)
+        else:
+            col = np.ones((len(pos), 3), np.float32)
+        targets = []
+        for t in p.targets or []:
+            ti = t["POSITION"] if isinstance(t, dict) else t.POSITION
+            targets.append(read_accessor(gl, blob, ti).astype(np.float32))
+        prims.append(Primitive(pos, tris, col * np.array(base, np.float32), targets))
+    names = list((mesh.extras or {}).get("targetNames", []))
+    return Model(prims, names)
+
+
+def vertex_normals(pos: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    fn = np.cross(pos[tris[:, 1]] - pos[tris[:, 0]], pos[tris[:, 2]] - pos[tris[:, 0]])
+    n = np.zeros_like(pos)
+    for k in range(3):
+        np.add.at(n, tris[:, k], fn)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+
+def _look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+    eye, target, up = (np.asarray(a, np.float64) for a in (eye, target, up))
+    f = target - eye
+    f /= np.linalg.norm(f)
+    s = np.cross(f, up)
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def _perspective(fov_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    f = 1.0 / np.tan(np.radians(fov_deg) / 2)
+    m = np.zeros((4, 4))
+    m[0, 0], m[1, 1] = f / aspect, f
+    m[2, 2], m[2, 3] = (far + near) / (near - far), 2 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+_VERT = """
+#version 330
+uniform mat4 mvp;
+in vec3 in_pos; in vec3 in_nrm; in vec3 in_col;
+out vec3 v_nrm; out vec3 v_col; out vec3 v_pos;
+void main() { gl_Position = mvp * vec4(in_pos, 1.0); v_nrm = in_nrm; v_col = in_col; v_pos = in_pos; }
+"""
+_FRAG = """
+#version 330
+uniform vec3 eye;
+in vec3 v_nrm; in vec3 v_col; in vec3 v_pos;
+out vec4 colour;
+void main() {
+    vec3 n = normalize(v_nrm);
+    vec3 v = normalize(eye - v_pos);
+    if (dot(n, v) < 0.0) n = -n;
+    vec3 key = normalize(vec3(-0.45, 0.6, 0.8));
+    vec3 fill = normalize(vec3(0.6, 0.1, 0.7));
+    float d = 0.85 * max(dot(n, key), 0.0) + 0.35 * max(dot(n, fill), 0.0);
+    float s = 0.12 * pow(max(dot(n, normalize(key + v)), 0.0), 24.0);
+    vec3 c = v_col * (0.22 + d) + vec3(s);
+    colour = vec4(pow(clamp(c, 0.0, 1.0), vec3(1.0 / 2.2)), 1.0);
+}
+"""
+
+_CTX = {}
+
+
+def _context():
+    import moderngl
+
+    if "ctx" not in _CTX:
+        ctx = moderngl.create_context(standalone=True, backend="egl")
+        _CTX["ctx"] = ctx
+        _CTX["prog"] = ctx.program(vertex_shader=_VERT, fragment_shader=_FRAG)
+    return _CTX["ctx"], _CTX["prog"]
+
+
+# Close-up on the built-in bust's face (origin between the eyes, metres).
+FACE_VIEW = {"target": (0.0, -0.035, 0.02), "distance": 0.42, "yaw": 0.0, "pitch": 0.0, "fov": 28.0}
+
+
+def render_face(model, weights: dict[str, float] | None = None, size: tuple[int, int] = (320, 400),
+                view: dict | None = None, background=(0.93, 0.93, 0.95), supersample: int = 2):
+    """Render `model` (a Model or a glb path) with morph `weights` to a PIL image."""
+    from PIL import Image
+
+    if not isinstance(model, Model):
+        model = load_model(model)
+    v = {**FACE_VIEW, **(view or {})}
+    ctx, prog = _context()
+    w, h = size[0] * supersample, size[1] * supersample
+    data, offset, faces = [], 0, []
+    for p, pos in zip(model.primitives, model.morphed(weights)):
+        nrm = vertex_normals(pos, p.triangles)
+        data.append(np.hstack([pos, nrm, p.colours]).astype(np.float32))
+        faces.append(p.triangles + offset)
+        offset += len(pos)
+    vbo = ctx.buffer(np.vstack(data).tobytes())
+    ibo = ctx.buffer(np.vstack(faces).astype(np.uint32).tobytes())
+    vao = ctx.vertex_array(prog, [(vbo, "3f 3f 3f", "in_pos", "in_nrm", "in_col")], ibo)
+    fbo = ctx.simple_framebuffer((w, h))
+    fbo.use()
+    ctx.enable(ctx.DEPTH_TEST)
+    fbo.clear(*background, 1.0)
+    yaw, pitch = np.radians(v["yaw"]), np.radians(v["pitch"])
+    target = np.array(v["target"], np.float64)
+    eye = target + v["distance"] * np.array([np.sin(yaw) * np.cos(pitch), np.sin(pitch), np.cos(yaw) * np.cos(pitch)])
+    mvp = _perspective(v["fov"], w / h, 0.01, 10.0) @ _look_at(eye, target)
+    prog["mvp"].write(mvp.T.astype(np.float32).tobytes())
+    prog["eye"].value = tuple(eye)
+    vao.render()
+    img = Image.frombytes("RGB", (w, h), fbo.read(components=3)).transpose(Image.Transpose.FLIP_TOP_BOTTOM)
+    for obj in (vao, vbo, ibo, fbo):
+        obj.release()
+    if supersample > 1:
+        img = img.resize(size, Image.Resampling.LANCZOS)
+    return img
+
+
+def contact_sheet(tiles, columns: int = 4, label_height: int = 34, background=(255, 255, 255)):
+    """Grid of (label, image) tiles; a label may hold two lines separated by a newline."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    tw = max(im.width for _, im in tiles)
+    th = max(im.height for _, im in tiles)
+    rows = (len(tiles) + columns - 1) // columns
+    sheet = Image.new("RGB", (columns * tw, rows * (th + label_height)), background)
+    draw = ImageDraw.Draw(sheet)
+    try:
+        font = ImageFont.load_default(size=13)
+    except TypeError:  # Pillow < 10.1
+        font = ImageFont.load_default()
+    for i, (label, im) in enumerate(tiles):
+        x, y = (i % columns) * tw, (i // columns) * (th + label_height)
+        sheet.paste(im, (x, y + label_height))
+        draw.multiline_text((x + 6, y + 3), label, fill=(0, 0, 0), font=font, spacing=2)
+    return sheet

@@ -1,0 +1,409 @@
+"""Resolve: expand rule applications into a score of timed blocks.
+
+Every rule is an AZee definition from the library; `sync` places named
+sub-scores on one timeline, `key` makes a face block of `cstr` morph
+constraints, and lexical signs come from the lexicon with their duration.
+What each construct means in azeec is written down in docs/language.md.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from . import syntax as ast
+from .diagnostics import CompileError, Diagnostic, Span, did_you_mean, error, warning
+from .library import DEFAULT_SIGN_DURATION, Library, Rule
+from .morphset import MorphSet
+from .score import Block, MorphConstraint, Motion, Score
+
+# AZee constraint operators for the hands and body: carried, not animated.
+MANUAL_OPERATORS = frozenset({"place", "orient", "transpath", "look-at", "lookat", "trill", "dir", "oppvect",
+                              "vtranslate", "along", "hold", "keep"})
+# Signing-space points known to AZee (^Rssp is the right signing space).
+SPACE_POINTS = frozenset({"Rssp", "Lssp", "Cssp", "Sssp"})
+KEY_OPTIONS = ("motion", "onset", "offset")
+
+
+@dataclass(frozen=True)
+class Fragment:
+    """A score under construction: blocks in local time and their extent."""
+    blocks: tuple[Block, ...]
+    start: float
+    end: float
+
+    def shifted(self, dt: float, scale: float = 1.0, pivot: float = 0.0) -> "Fragment":
+        def at(t: float) -> float:
+            return pivot + (t - pivot) * scale + dt
+        blocks = tuple(replace(b, start=at(b.start), end=at(b.end)) for b in self.blocks)
+        return Fragment(blocks, at(self.start), at(self.end))
+
+
+@dataclass(frozen=True)
+class Constraints:
+    morphs: tuple[MorphConstraint, ...] = ()
+    manual: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Manual:
+    operator: str
+
+
+@dataclass(frozen=True)
+class Point:
+    name: str
+
+
+@dataclass(frozen=True)
+class Bound:
+    """A value bound to a parameter, with the expression it came from."""
+    value: object
+    expr: ast.Expr
+
+
+@dataclass(frozen=True)
+class _Context:
+    rule: str
+    origin: Span
+    path: tuple[str, ...]
+
+
+class Resolver:
+    def __init__(self, library: Library, morphset: MorphSet, user_files: set[str],
+                 default_sign_duration: float = DEFAULT_SIGN_DURATION):
+        self.lib = library
+        self.morphset = morphset
+        self.user_files = user_files
+        self.default_sign_duration = default_sign_duration
+        self.diagnostics: list[Diagnostic] = []
+        self._warned_manual: set[str] = set()
+
+    # -- entry point -------------------------------------------------------
+    def resolve(self, module: ast.Module, rest: float = 0.5, gap: float | None = None) -> Score:
+        """Utterances play one after another, with `rest` seconds of neutral
+        face before, between (or `gap`) and after them."""
+        gap = rest if gap is None else gap
+        fragments: list[Fragment] = []
+        errors: list[Diagnostic] = []
+        for utterance in module.utterances:
+            ctx = _Context("<utterance>", utterance.span, ())
+            try:
+                value = self.evaluate(utterance, {}, ctx)
+                fragments.append(self._expect_score(value, utterance, "an utterance"))
+            except CompileError as exc:
+                errors += exc.diagnostics
+        errors += [d for d in self.diagnostics if d.is_error]
+        if errors:
+            raise CompileError(errors)
+        blocks: list[Block] = []
+        extents: list[tuple[float, float]] = []
+        cursor = rest
+        for fragment in fragments:
+            placed = fragment.shifted(cursor - fragment.start)
+            blocks += placed.blocks
+            extents.append((placed.start, placed.end))
+            cursor = placed.end + gap
+        duration = (extents[-1][1] + rest) if extents else 0.0
+        blocks.sort(key=lambda b: (b.start, b.end, b.kind, b.label, b.defined_at))
+        return Score(tuple(blocks), duration, tuple(extents), tuple(self.diagnostics))
+
+    # -- evaluation --------------------------------------------------------
+    def evaluate(self, expr: ast.Expr, env: dict[str, Bound], ctx: _Context):
+        match expr:
+            case ast.Number():
+                return expr.value
+            case ast.String():
+                return expr.value
+            case ast.Symbol():
+                return expr
+            case ast.Ref():
+                return self._reference(expr, env)
+            case ast.Bone() | ast.Site() | ast.Atom():
+                return expr
+            case ast.Apply():
+                return self._apply(expr, env, ctx)
+        raise AssertionError(expr)
+
+    def _reference(self, ref: ast.Ref, env: dict[str, Bound]):
+        if ref.name in env:
+            return env[ref.name].value
+        if ref.name in SPACE_POINTS:
+            return Point(ref.name)
+        raise CompileError(error("E108", f"nothing is called ^{ref.name} here", ref.span,
+                                 hint=did_you_mean(ref.name, env, quote="^")
+                                 or (f"this rule's parameters are: {', '.join('^' + n for n in env)}" if env else None)))
+
+    def _apply(self, expr: ast.Apply, env: dict[str, Bound], ctx: _Context):
+        native = getattr(self, "_native_" + expr.name.replace("-", "_"), None) if expr.name in NATIVES else None
+        if native is not None:
+            return native(expr, env, ctx)
+        if expr.name in MANUAL_OPERATORS:
+            for arg in expr.args:
+                self.evaluate(arg.value, env, ctx)
+            return Manual(expr.name)
+        if expr.name in self.lib.rules:
+            return self._expand(self.lib.rules[expr.name], expr, env, ctx)
+        if expr.name in self.lib.signs:
+            if expr.args:
+                raise CompileError(error("E112", f"{expr.name} is a lexical sign and takes no arguments",
+                                         expr.args[0].span, hint=f"write {expr.name}() on its own"))
+            return self._sign(expr.name, self.lib.signs[expr.name].duration, expr, ctx)
+        hint = did_you_mean(expr.name, self.lib.names())
+        if expr.args:
+            raise CompileError(error("E101", f"unknown rule {expr.name}", expr.span,
+                                     hint=hint or "`azeec rules` lists the rules"))
+        self.diagnostics.append(warning(
+            "W101", f"unknown sign {expr.name}: played as a lexical sign of {self.default_sign_duration:g} s",
+            expr.span, hint=hint or "add it to a lexicon (--lexicon FILE) to give it a duration"))
+        return self._sign(expr.name, self.default_sign_duration, expr, ctx)
+
+    def _sign(self, gloss: str, duration: float, expr: ast.Apply, ctx: _Context) -> Fragment:
+        origin = expr.span if expr.span.file in self.user_files else ctx.origin
+        block = Block("sign", gloss, 0.0, duration, gloss, origin, expr.span, path=ctx.path + (gloss,))
+        return Fragment((block,), 0.0, duration)
+
+    def _expand(self, rule: Rule, expr: ast.Apply, env: dict[str, Bound], ctx: _Context):
+        bound = self._bind(rule, expr, env, ctx)
+        user = expr.span.file in self.user_files
+        inner = _Context(rule.name, expr.span if user else ctx.origin, ctx.path + (rule.name,))
+        return self.evaluate(rule.body, bound, inner)
+
+    def _bind(self, rule: Rule, expr: ast.Apply, env: dict[str, Bound], ctx: _Context) -> dict[str, Bound]:
+        names = [p.name for p in rule.params]
+        given: dict[str, ast.Arg] = {}
+        problems: list[Diagnostic] = []
+        positional = [a for a in expr.args if a.name is None]
+        if len(positional) > len(names):
+            extra = positional[len(names)]
+            problems.append(error("E104", f"{rule.name} takes {len(names)} argument{'s' * (len(names) != 1)}, "
+                                  f"given {len(positional)}", extra.span, hint=f"expected {rule.signature()}"))
+        for name, arg in zip(names, positional):
+            given[name] = arg
+        for arg in (a for a in expr.args if a.name is not None):
+            if arg.name not in names:
+                problems.append(error("E103", f"{rule.name} has no parameter {arg.name}", arg.span,
+                                      hint=did_you_mean(arg.name, names) or f"expected {rule.signature()}"))
+            elif arg.name in given:
+                problems.append(error("E110", f"argument {arg.name} of {rule.name} is given twice", arg.span))
+            else:
+                given[arg.name] = arg
+        for param in rule.params:
+            if param.name not in given and param.default is None:
+                problems.append(error("E102", f"{rule.name} needs its argument {param.name}", expr.span,
+                                      hint=f"expected {rule.signature()}"))
+        if problems:
+            raise CompileError(problems)
+        bound: dict[str, Bound] = {}
+        for param in rule.params:
+            if param.name in given:
+                value_expr = given[param.name].value
+                bound[param.name] = Bound(self.evaluate(value_expr, env, ctx), value_expr)
+            else:
+                bound[param.name] = Bound(self.evaluate(param.default, {}, ctx), param.default)
+        return bound
+
+    # -- native operators --------------------------------------------------
+    def _native_morph(self, expr: ast.Apply, env, ctx) -> Constraints:
+        """`morph 'ID weight`."""
+        if not expr.args or len(expr.args) > 2:
+            raise CompileError(error("E113", "morph takes a morph id and a weight", expr.span,
+                                     hint="write: morph 'AU12 .6"))
+        ident = self.evaluate(expr.args[0].value, env, ctx)
+        if not isinstance(ident, ast.Symbol):
+            raise CompileError(error("E113", f"morph expects a morph id ('AU12), found {ast.describe(expr.args[0].value)}",
+                                     expr.args[0].span))
+        weight = 1.0
+        if len(expr.args) == 2:
+            weight = self.evaluate(expr.args[1].value, env, ctx)
+            if not isinstance(weight, float):
+                raise CompileError(error("E105", f"a morph weight must be a number, found "
+                                         f"{ast.describe(expr.args[1].value)}", expr.args[1].span))
+        canonical = self.morphset.canonical(ident.name)
+        if canonical is None:
+            close = self.morphset.suggestions(ident.name)
+            raise CompileError(error("E106", f"unknown morph '{ident.name}", ident.span,
+                                     hint=("did you mean " + " or ".join("'" + c for c in close) + "?") if close
+                                     else "`azeec morphs` lists the morph set"))
+        morph = self.morphset.get(canonical)
+        if not -morph.high <= weight <= morph.high:
+            raise CompileError(error("E111", f"weight {weight:g} is outside morph {canonical}'s range "
+                                     f"[-{morph.high:g}, {morph.high:g}]", expr.args[1].span,
+                                     hint="a weight is a fraction of the full action unit"))
+        return Constraints((MorphConstraint(canonical, weight, ident.name, expr.span),))
+
+    def _native_cstr(self, expr: ast.Apply, env, ctx) -> Constraints:
+        morphs: list[MorphConstraint] = []
+        manual: list[str] = []
+        for arg in expr.args:
+            value = self.evaluate(arg.value, env, ctx)
+            if isinstance(value, Constraints):
+                morphs += value.morphs
+                manual += value.manual
+            elif isinstance(value, Manual):
+                manual.append(value.operator)
+            else:
+                raise CompileError(error("E105", f"cstr holds constraints (morph ...), found {ast.describe(arg.value)}",
+                                         arg.span))
+        return Constraints(tuple(morphs), tuple(manual))
+
+    def _native_key(self, expr: ast.Apply, env, ctx) -> Fragment:
+        """`key D ['motion 'NAME] ['onset S] ['offset S] cstr ...`: a face block."""
+        args = list(expr.args)
+        duration = 1.0
+        if args and isinstance(args[0].value, (ast.Number, ast.Ref)):
+            value = self.evaluate(args.pop(0).value, env, ctx)
+            if not isinstance(value, float) or value <= 0:
+                raise CompileError(error("E109", "the duration after key must be a positive number of seconds",
+                                         expr.args[0].span))
+            duration = value
+        options: dict[str, object] = {}
+        constraints = Constraints()
+        i = 0
+        while i < len(args):
+            arg = args[i]
+            option = arg.name or (arg.value.name if isinstance(arg.value, ast.Symbol) else None)
+            if option in KEY_OPTIONS:
+                value_expr = arg.value if arg.name else (args[i + 1].value if i + 1 < len(args) else None)
+                if value_expr is None:
+                    raise CompileError(error("E109", f"key option '{option} needs a value", arg.span))
+                options[option] = self.evaluate(value_expr, env, ctx)
+                i += 1 if arg.name else 2
+                continue
+            value = self.evaluate(arg.value, env, ctx)
+            if isinstance(value, Constraints):
+                constraints = Constraints(constraints.morphs + value.morphs, constraints.manual + value.manual)
+            elif isinstance(value, Manual):
+                constraints = Constraints(constraints.morphs, constraints.manual + (value.operator,))
+            else:
+                raise CompileError(error("E105", f"key holds constraints (cstr ...), found {ast.describe(arg.value)}",
+                                         arg.span))
+            i += 1
+        motion = self._motion(options, expr)
+        for op in constraints.manual:
+            if op not in self._warned_manual:
+                self._warned_manual.add(op)
+                self.diagnostics.append(warning("W102", f"the {op} constraint is kept in the score, but azeec "
+                                                "animates the face only", expr.span))
+        block = Block("face", "", 0.0, duration, ctx.rule, ctx.origin, expr.span, constraints.morphs, motion,
+                      constraints.manual, ctx.path)
+        return Fragment((block,), 0.0, duration)
+
+    def _motion(self, options: dict, expr: ast.Apply) -> Motion:
+        template = options.get("motion", ast.Symbol(expr.span, "default"))
+        if not isinstance(template, ast.Symbol):
+            raise CompileError(error("E109", "'motion takes a motion template name ('bell)", expr.span))
+        if template.name not in self.lib.motions:
+            raise CompileError(error("E114", f"unknown motion template '{template.name}", template.span,
+                                     hint=did_you_mean(template.name, self.lib.motions, quote="'")))
+        phases = {}
+        for name in ("onset", "offset"):
+            if name in options:
+                value = options[name]
+                if not isinstance(value, float) or value < 0:
+                    raise CompileError(error("E109", f"'{name} takes a number of seconds", expr.span))
+                phases[name] = value
+        return Motion(template.name, **phases)
+
+    def _native_sync(self, expr: ast.Apply, env, ctx) -> Fragment:
+        """`sync 'A a 'B b ['start/end 'A:start:-.25 'A:end:0] ...` on one timeline."""
+        parts = self._sync_parts(expr)
+        placed: dict[str, Fragment] = {}
+        blocks: list[Block] = []
+        for label, value_expr, label_span, timing in parts:
+            fragment = self._expect_score(self.evaluate(value_expr, env, ctx), value_expr, f"block {label}")
+            fragment = self._place(fragment, timing, placed, label)
+            placed[label] = fragment
+            blocks += [replace(b, label=f"{b.label}.{label}" if b.label else label) for b in fragment.blocks]
+        if not placed:
+            raise CompileError(error("E109", "sync needs at least one named block", expr.span))
+        start = min(f.start for f in placed.values())
+        end = max(f.end for f in placed.values())
+        return Fragment(tuple(blocks), start, end)
+
+    def _sync_parts(self, expr: ast.Apply):
+        parts: list[tuple[str, ast.Expr, Span, dict[str, ast.Symbol | float]]] = []
+        args = list(expr.args)
+        i = 0
+        while i < len(args):
+            arg = args[i]
+            if arg.name is not None:
+                label, value, span = arg.name, arg.value, arg.span
+                i += 1
+            elif isinstance(arg.value, ast.Symbol) and arg.value.name in ("start/end", "start", "end"):
+                if not parts:
+                    raise CompileError(error("E109", f"'{arg.value.name} must follow a block", arg.span))
+                count = 2 if arg.value.name == "start/end" else 1
+                specs = [a.value for a in args[i + 1:i + 1 + count]]
+                if len(specs) < count or not all(isinstance(s, ast.Symbol) for s in specs):
+                    raise CompileError(error("E109", f"'{arg.value.name} needs {count} boundary spec"
+                                             f"{'s' * (count > 1)} like 'SIG:start:-.25", arg.span))
+                keys = ("start", "end") if count == 2 else (arg.value.name,)
+                parts[-1][3].update(zip(keys, specs))
+                i += 1 + count
+                continue
+            elif isinstance(arg.value, ast.Symbol):
+                if i + 1 >= len(args):
+                    raise CompileError(error("E109", f"block '{arg.value.name} has no score after it", arg.span))
+                label, value, span = arg.value.name, args[i + 1].value, arg.span
+                i += 2
+            else:
+                raise CompileError(error("E109", f"sync expects a block name ('NAME), found {ast.describe(arg.value)}",
+                                         arg.span, hint="write 'LABEL, then the block's score"))
+            if any(p[0] == label for p in parts):
+                raise CompileError(error("E109", f"block {label} is named twice in this sync", span))
+            parts.append((label, value, span, {}))
+        return parts
+
+    def _place(self, fragment: Fragment, timing: dict, placed: dict[str, Fragment], label: str) -> Fragment:
+        start = self._boundary(timing["start"], placed) if "start" in timing else None
+        end = self._boundary(timing["end"], placed) if "end" in timing else None
+        length = fragment.end - fragment.start
+        if start is not None and end is not None:
+            if end < start:
+                raise CompileError(error("E109", f"block {label} would end {start - end:g} s before it starts",
+                                         timing["end"].span))
+            scale = (end - start) / length if length > 0 else 1.0
+            return fragment.shifted(start - fragment.start, scale, pivot=fragment.start)
+        if start is not None:
+            return fragment.shifted(start - fragment.start)
+        if end is not None:
+            return fragment.shifted(end - fragment.end)
+        return fragment.shifted(-fragment.start)
+
+    def _boundary(self, spec: ast.Symbol, placed: dict[str, Fragment]) -> float:
+        """'LABEL:start:offset or 'LABEL:end:offset, offset in seconds."""
+        pieces = spec.name.split(":")
+        if len(pieces) not in (2, 3) or pieces[1] not in ("start", "end"):
+            raise CompileError(error("E109", f"malformed boundary spec '{spec.name}", spec.span,
+                                     hint="write 'LABEL:start:OFFSET or 'LABEL:end:OFFSET, e.g. 'SIG:start:-.25"))
+        label, edge = pieces[0], pieces[1]
+        try:
+            offset = float(pieces[2]) if len(pieces) == 3 and pieces[2] else 0.0
+        except ValueError:
+            raise CompileError(error("E109", f"the offset in '{spec.name} is not a number", spec.span)) from None
+        if label not in placed:
+            raise CompileError(error("E109", f"boundary spec '{spec.name} refers to {label}, which is not an earlier "
+                                     "block of this sync", spec.span, hint=did_you_mean(label, placed)))
+        anchor = placed[label].start if edge == "start" else placed[label].end
+        return anchor + offset
+
+    def _native_azop(self, expr: ast.Apply, env, ctx):
+        raise CompileError(error("E115", "azop defines a rule and may only open a definition in a template file",
+                                 expr.span))
+
+    # -- helpers -----------------------------------------------------------
+    def _expect_score(self, value, expr: ast.Expr, what: str) -> Fragment:
+        if isinstance(value, Fragment):
+            return value
+        found = ast.describe(expr)
+        if isinstance(expr, ast.Ref):
+            found = f"{found} (a {type(value).__name__.lower()})"
+        raise CompileError(error("E105", f"{what} must be a score (a sign or a rule), found {found}", expr.span))
+
+
+NATIVES = frozenset({"morph", "cstr", "key", "sync", "azop"})
+
+
+def resolve(module: ast.Module, library: Library, morphset: MorphSet, user_files: set[str] | None = None,
+            rest: float = 0.5) -> Score:
+    files = user_files if user_files is not None else {module.file}
+    return Resolver(library, morphset, files).resolve(module, rest=rest)

@@ -1,0 +1,60 @@
+"""The score: what resolve hands to schedule.
+
+Timed blocks, in seconds, each carrying morph constraints (a face block) or a
+lexical sign (a sign block), and remembering the source that produced it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .diagnostics import Diagnostic, Span
+
+
+@dataclass(frozen=True)
+class MorphConstraint:
+    """`morph 'ID weight`: drive a morph to `weight` at the block's apex."""
+    morph: str
+    weight: float
+    written: str
+    span: Span
+
+
+@dataclass(frozen=True)
+class Motion:
+    """How a face block moves: a motion template and its phase lengths."""
+    template: str = "default"
+    onset: float | None = None
+    offset: float | None = None
+
+
+@dataclass(frozen=True)
+class Block:
+    kind: str                 # "face" | "sign"
+    label: str                # AZee block name, child.parent, e.g. "MOUTH" or "hot.SIG"
+    start: float
+    end: float
+    rule: str                 # the rule whose definition made the block (or the sign's gloss)
+    origin: Span              # the rule application in the user's source
+    defined_at: Span          # where the block is written (template or source)
+    morphs: tuple[MorphConstraint, ...] = ()
+    motion: Motion = field(default_factory=Motion)
+    manual: tuple[str, ...] = ()   # manual constraints carried but not animated
+    path: tuple[str, ...] = ()     # rules enclosing this block, outermost first
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+
+@dataclass(frozen=True)
+class Score:
+    blocks: tuple[Block, ...]
+    duration: float
+    utterances: tuple[tuple[float, float], ...] = ()
+    diagnostics: tuple[Diagnostic, ...] = ()
+
+    def face_blocks(self) -> list[Block]:
+        return [b for b in self.blocks if b.kind == "face"]
+
+    def sign_blocks(self) -> list[Block]:
+        return [b for b in self.blocks if b.kind == "sign"]

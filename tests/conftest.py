@@ -1,0 +1,49 @@
+"""Shared helpers: compile through the real CLI, read the file back."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from azeec.cli import main
+from azeec.inspect import read_glb, weight_tracks
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class Compiled:
+    def __init__(self, path: Path, code: int):
+        self.path = path
+        self.code = code
+        self.data = path.read_bytes() if code == 0 else None
+
+    def track(self, animation: int = 0):
+        doc, blob = read_glb(self.data)
+        (track,) = weight_tracks(doc, blob, animation)
+        return track
+
+    def weights(self, t: float) -> dict[str, float]:
+        return self.track().weights(t)
+
+    def document(self):
+        return read_glb(self.data)[0]
+
+
+@pytest.fixture
+def compile_azee(tmp_path):
+    """compile_azee(source, *options, name=...) -> Compiled, via azeec's CLI entry point."""
+    def run(source: str, *options: str, name: str = "utterance") -> Compiled:
+        src = tmp_path / f"{name}.azee"
+        src.write_text(source, encoding="utf-8")
+        out = tmp_path / f"{name}.glb"
+        code = main(["compile", str(src), "-o", str(out), *options])
+        return Compiled(out, code)
+    return run
+
+
+def run_cli(*args: str, cwd: Path | None = None, input_text: str | None = None) -> subprocess.CompletedProcess:
+    """azeec as a user runs it: a separate process."""
+    return subprocess.run([sys.executable, "-m", "azeec", *args], capture_output=True, text=True,
+                          cwd=cwd, input=input_text, timeout=120)

@@ -1,0 +1,111 @@
+"""Run the real glTF consumers in tools/js (Khronos validator, three.js in Chromium) from pytest.
+
+Needs node, `npm ci --prefix tools/js` and /usr/bin/chromium (viewer only). When one is
+missing the calling test is skipped, unless AZEEC_REQUIRE_JS=1 (set by CI): then it errors.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import pytest
+
+JS_DIR = Path(__file__).resolve().parent.parent / "tools" / "js"
+CHROMIUM = os.environ.get("AZEEC_CHROMIUM", "/usr/bin/chromium")
+VIEWER_TIMEOUT_S = 30
+
+
+class JSToolsMissing(RuntimeError):
+    pass
+
+
+def _missing(reason: str):
+    if os.environ.get("AZEEC_REQUIRE_JS") == "1":
+        raise JSToolsMissing(f"{reason} (AZEEC_REQUIRE_JS=1, so this is an error, not a skip)")
+    pytest.skip(reason)
+
+
+def require_node(need_browser: bool = True) -> str:
+    """Path of node once the tools are installed; skips (or errors under AZEEC_REQUIRE_JS=1) otherwise."""
+    node = shutil.which("node")
+    if node is None:
+        _missing("node is not installed (apt-get install -y nodejs npm)")
+    packages = ["gltf-validator"] + (["three", "playwright-core"] if need_browser else [])
+    for pkg in packages:
+        if not (JS_DIR / "node_modules" / pkg / "package.json").exists():
+            _missing(f"{pkg} missing in {JS_DIR}/node_modules (run: npm ci --prefix tools/js)")
+    if need_browser and not os.access(CHROMIUM, os.X_OK):
+        _missing(f"{CHROMIUM} not found (apt-get install -y chromium)")
+    return node
+
+
+def _run(args: list[str], timeout: float) -> subprocess.CompletedProcess:
+    return subprocess.run(args, cwd=JS_DIR, capture_output=True, text=True, timeout=timeout)
+
+
+def validate(paths) -> list[dict]:
+    """Khronos validator reports, one per file: {file, numErrors, numWarnings, numInfos, numHints, messages}."""
+    paths = [str(Path(p).resolve()) for p in ([paths] if isinstance(paths, (str, os.PathLike)) else paths)]
+    proc = _run([require_node(False), "validate.mjs", *paths], timeout=60)
+    if proc.returncode not in (0, 1):
+        raise RuntimeError(f"validate.mjs failed ({proc.returncode}): {proc.stderr.strip()}")
+    return json.loads(proc.stdout)
+
+
+def _format_messages(report: dict) -> str:
+    return "\n".join(
+        f"  {m['severity']:7} {m['code']} {m['pointer'] or ''}: {m['message']}" for m in report["messages"]
+    )
+
+
+def assert_valid(path, allow_warnings: bool = False) -> dict:
+    """Fail the test when the validator finds errors (or warnings), listing every message."""
+    (report,) = validate([path])
+    bad = report["numErrors"] + (0 if allow_warnings else report["numWarnings"])
+    if bad:
+        pytest.fail(
+            f"{path}: {report['numErrors']} errors, {report['numWarnings']} warnings\n{_format_messages(report)}",
+            pytrace=False,
+        )
+    return report
+
+
+def viewer_batch(jobs: list[dict], timeout: float = VIEWER_TIMEOUT_S) -> dict:
+    """One browser launch for many files.
+
+    jobs: [{file, times, animation=0, screenshot=None, shotTime=None}]
+    returns {renderer, results: [{file, animation, clips, samples, error?}]}.
+    Raises if any file failed to load.
+    """
+    node = require_node(True)
+    jobs = [{**j, "file": str(Path(j["file"]).resolve())} for j in jobs]
+    with tempfile.TemporaryDirectory(prefix="azeec-jobs-") as tmp:
+        jobs_file = Path(tmp) / "jobs.json"
+        jobs_file.write_text(json.dumps(jobs))
+        # node enforces the timeout itself; ours is only a backstop.
+        proc = _run([node, "viewer.mjs", "--jobs", str(jobs_file), "--timeout", str(timeout)], timeout + 15)
+    if proc.returncode != 0:
+        raise RuntimeError(f"viewer.mjs failed ({proc.returncode}): {proc.stderr.strip()}")
+    return json.loads(proc.stdout)
+
+
+def viewer_samples(path, times, animation: int = 0, timeout: float = VIEWER_TIMEOUT_S) -> dict:
+    """{renderer, clips:[{name,duration}], samples:[{time, meshes:[{name, influences:{target: value}}]}]}"""
+    out = viewer_batch([{"file": path, "times": list(times), "animation": animation}], timeout)
+    return {"renderer": out["renderer"], **out["results"][0]}
+
+
+def influences(samples: dict, mesh: str | None = None) -> list[dict]:
+    """Per sample time, the {target: value} of one mesh (the only one when mesh is None)."""
+    rows = []
+    for s in samples["samples"]:
+        meshes = [m for m in s["meshes"] if mesh is None or m["name"] == mesh]
+        if len(meshes) != 1:
+            raise KeyError(f"expected one mesh named {mesh!r} at t={s['time']}, got {[m['name'] for m in s['meshes']]}")
+        rows.append(meshes[0]["influences"])
+    return rows

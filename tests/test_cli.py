@@ -1,0 +1,133 @@
+"""The command line as a user meets it: help, exit codes, diagnostics."""
+from __future__ import annotations
+
+import re
+
+from azeec import __version__
+from conftest import run_cli
+
+DIAGNOSTIC = re.compile(r"^(?P<file>[^:\n]+):(?P<line>\d+):(?P<col>\d+): (?P<sev>error|warning)\[(?P<code>[EW]\d{3})\]: ",
+                        re.M)
+
+
+def caret_column(stderr: str) -> int:
+    """Column (1-based) of the caret under the quoted source line."""
+    lines = stderr.splitlines()
+    for i, line in enumerate(lines):
+        if "^" in line and "|" in line and i > 0 and "|" in lines[i - 1]:
+            return line.index("^") - line.index("|") - 1
+    raise AssertionError(f"no caret in:\n{stderr}")
+
+
+def test_help_and_version():
+    shown = run_cli("--help")
+    assert shown.returncode == 0
+    for command in ("compile", "check", "rules", "morphs"):
+        assert command in shown.stdout
+    assert "Exit codes" in shown.stdout
+    assert run_cli("--version").stdout.strip() == f"azeec {__version__}"
+
+
+def test_usage_errors_exit_2():
+    assert run_cli().returncode == 2
+    assert run_cli("compile").returncode == 2
+    assert run_cli("frobnicate").returncode == 2
+    assert run_cli("compile", "x.azee", "--sample", "-3").returncode == 2
+
+
+def test_malformed_file_gives_location_caret_and_exit_1(tmp_path):
+    src = tmp_path / "broken.azee"
+    src.write_text("# a typo on line 2\nbig-threatening(hot(),, )\n")
+    out = tmp_path / "broken.glb"
+    done = run_cli("compile", str(src), "-o", str(out))
+    assert done.returncode == 1
+    assert "Traceback" not in done.stderr
+    match = DIAGNOSTIC.search(done.stderr)
+    assert match, done.stderr
+    assert match["file"] == str(src) and match["line"] == "2" and match["col"] == "23"
+    assert match["code"] == "E001"
+    assert "big-threatening(hot(),, )" in done.stderr
+    assert caret_column(done.stderr) == 23
+    assert not out.exists()
+
+
+def test_unterminated_expression_points_at_the_end(tmp_path):
+    src = tmp_path / "open.azee"
+    src.write_text("with-surprise(hot()\n")
+    done = run_cli("check", str(src))
+    assert done.returncode == 1
+    assert 'error[E002]' in done.stderr and 'expected ")"' in done.stderr
+
+
+def test_unknown_rule_suggests_the_nearest_names(tmp_path):
+    src = tmp_path / "typo.azee"
+    src.write_text("big-threatning(hot())\n")
+    done = run_cli("check", str(src))
+    assert done.returncode == 1
+    assert f"{src}:1:1: error[E101]: unknown rule big-threatning" in done.stderr
+    assert "did you mean big-threatening" in done.stderr
+
+
+def test_unknown_morph_suggests_morph_ids(tmp_path):
+    src = tmp_path / "u.azee"
+    src.write_text("sync('SIG, hot(), 'FACE, key(1, cstr(morph('AU121, .5))))\n")
+    done = run_cli("check", str(src))
+    assert done.returncode == 1
+    assert "error[E106]: unknown morph 'AU121" in done.stderr
+    assert "'AU12" in done.stderr
+
+
+def test_unknown_sign_is_a_warning_and_still_compiles(tmp_path):
+    src = tmp_path / "sign.azee"
+    src.write_text("big-threatening(maison())\n")
+    out = tmp_path / "sign.glb"
+    done = run_cli("compile", str(src), "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "warning[W101]: unknown sign maison" in done.stderr
+    assert out.exists()
+
+
+def test_vertical_indentation_error(tmp_path):
+    src = tmp_path / "v.azee"
+    src.write_text(":big-threatening\n    :hot\n  :cold\n")
+    done = run_cli("check", str(src))
+    assert done.returncode == 1
+    assert f"{src}:3:1: error[E003]" in done.stderr
+
+
+def test_failed_compile_leaves_an_existing_output_untouched(tmp_path):
+    src = tmp_path / "bad.azee"
+    src.write_text("big-threatening(\n")
+    out = tmp_path / "keep.glb"
+    out.write_bytes(b"precious")
+    assert run_cli("compile", str(src), "-o", str(out)).returncode == 1
+    assert out.read_bytes() == b"precious"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.azee", "keep.glb"]
+
+
+def test_refuses_to_overwrite_its_input(tmp_path):
+    src = tmp_path / "same.azee"
+    src.write_text("big-threatening(hot())\n")
+    done = run_cli("compile", str(src), "-o", str(src))
+    assert done.returncode == 2
+    assert "E303" in done.stderr
+    assert src.read_text() == "big-threatening(hot())\n"
+
+
+def test_default_output_sits_beside_the_input(tmp_path):
+    src = tmp_path / "hello.azee"
+    src.write_text("big-threatening(hot())\n")
+    assert run_cli("compile", str(src)).returncode == 0
+    assert (tmp_path / "hello.glb").stat().st_size > 0
+
+
+def test_rules_and_morphs_listings():
+    rules = run_cli("rules")
+    assert rules.returncode == 0
+    assert re.search(r"^big-threatening\(sig\)\s+\S", rules.stdout, re.M)
+    assert re.search(r"^no-worries\(sig\)\s+\S", rules.stdout, re.M)
+    morphs = run_cli("morphs")
+    assert morphs.returncode == 0
+    rows = [line for line in morphs.stdout.splitlines() if re.match(r"^(AU\d|tongue_)", line)]
+    assert len(rows) == 94
+    assert any(line.startswith("AU43_L") and "Eye Close" in line for line in rows)

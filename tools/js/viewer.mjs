@@ -1,0 +1,178 @@
+#!/usr/bin/env node
+// Load glb files in three.js (headless Chromium) and report morph target influences over time.
+//
+//   node viewer.mjs FILE.glb --times 0,0.5,1.25 [--animation 0] [--screenshot out.png --shot-time 1.0]
+//   node viewer.mjs --jobs jobs.json      # [{file, times, animation?, screenshot?, shotTime?}, ...]
+//
+// One file prints {renderer, clips, samples}; --jobs prints {renderer, results: [{file, ...}]}.
+// Exit codes: 0 ok, 1 a file failed to load or sample, 2 usage, 3 timeout or browser failure.
+import fs from 'node:fs';
+import http from 'node:http';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const HERE = path.dirname(fileURLToPath(import.meta.url));
+const THREE_DIR = path.join(HERE, 'node_modules', 'three');
+const CHROMIUM = process.env.AZEEC_CHROMIUM || '/usr/bin/chromium';
+// Flags from shared/research/ecosystem.md §4: SwiftShader WebGL2, nothing phones home.
+// Playwright adds --headless and --no-sandbox itself.
+const CHROMIUM_ARGS = [
+  '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
+  '--disable-background-networking', '--disable-component-update', '--disable-sync',
+  '--no-first-run', '--disable-quic', '--no-default-browser-check', '--window-size=400,300',
+];
+const MIME = { '.html': 'text/html', '.js': 'text/javascript', '.glb': 'model/gltf-binary' };
+
+class UsageError extends Error {}
+
+function parseTimes(s) {
+  const times = String(s).split(',').filter((x) => x.trim() !== '').map(Number);
+  if (times.length === 0 || times.some((t) => !Number.isFinite(t))) throw new UsageError(`bad --times: ${s}`);
+  return times;
+}
+
+function parseArgs(argv) {
+  const opts = { timeout: 30 };
+  const files = [];
+  for (let i = 0; i < argv.length; i++) {
+    const a = argv[i];
+    const val = () => {
+      if (i + 1 >= argv.length) throw new UsageError(`${a} needs a value`);
+      return argv[++i];
+    };
+    if (a === '--times') opts.times = parseTimes(val());
+    else if (a === '--animation') opts.animation = Number(val());
+    else if (a === '--screenshot') opts.screenshot = val();
+    else if (a === '--shot-time') opts.shotTime = Number(val());
+    else if (a === '--jobs') opts.jobs = val();
+    else if (a === '--timeout') opts.timeout = Number(val());
+    else if (a.startsWith('-')) throw new UsageError(`unknown option ${a}`);
+    else files.push(a);
+  }
+  let jobs;
+  if (opts.jobs) {
+    if (files.length) throw new UsageError('give either FILE or --jobs, not both');
+    jobs = JSON.parse(fs.readFileSync(opts.jobs, 'utf8'));
+    if (!Array.isArray(jobs)) throw new UsageError('--jobs file must hold a JSON list');
+    jobs = jobs.map((j) => ({ ...j, times: Array.isArray(j.times) ? j.times : parseTimes(j.times ?? '') }));
+  } else {
+    if (files.length !== 1 || !opts.times) throw new UsageError('need exactly one FILE and --times');
+    jobs = [{ file: files[0], times: opts.times, animation: opts.animation,
+      screenshot: opts.screenshot, shotTime: opts.shotTime }];
+  }
+  for (const j of jobs) {
+    if (typeof j.file !== 'string' || !fs.existsSync(j.file)) throw new UsageError(`no such file: ${j.file}`);
+    j.animation = j.animation ?? 0;
+    if (!Number.isInteger(j.animation) || j.animation < 0) throw new UsageError(`bad animation index: ${j.animation}`);
+  }
+  if (!(opts.timeout > 0)) throw new UsageError('bad --timeout');
+  return { jobs, single: !opts.jobs, timeout: opts.timeout };
+}
+
+// Serves only the page, three's files and the job files (by index): nothing else on disk.
+function startServer(jobs) {
+  const server = http.createServer((req, res) => {
+    const url = new URL(req.url, 'http://x');
+    let file = null;
+    if (url.pathname === '/') file = path.join(HERE, 'viewer.html');
+    else if (url.pathname.startsWith('/three/')) {
+      const p = path.resolve(THREE_DIR, '.' + decodeURIComponent(url.pathname.slice('/three'.length)));
+      if (p.startsWith(THREE_DIR + path.sep)) file = p;
+    } else {
+      const m = /^\/files\/(\d+)\.glb$/.exec(url.pathname);
+      if (m && jobs[Number(m[1])]) file = jobs[Number(m[1])].file;
+    }
+    fs.readFile(file ?? '', (err, data) => {
+      if (err) { res.writeHead(404).end(); return; }
+      res.writeHead(200, { 'content-type': MIME[path.extname(file)] ?? 'application/octet-stream' }).end(data);
+    });
+  });
+  return new Promise((resolve, reject) => {
+    server.once('error', reject);
+    server.listen(0, '127.0.0.1', () => resolve(server));
+  });
+}
+
+async function runJobs(jobs, state) {
+  state.server = await startServer(jobs);
+  const base = `http://127.0.0.1:${state.server.address().port}`;
+  state.profile = fs.mkdtempSync(path.join(os.tmpdir(), 'azeec-chromium-'));
+  state.context = await chromium.launchPersistentContext(state.profile, {
+    executablePath: CHROMIUM, headless: true, args: CHROMIUM_ARGS, viewport: { width: 400, height: 300 },
+  });
+  const page = state.context.pages()[0] ?? await state.context.newPage();
+  const pageErrors = [];
+  page.on('pageerror', (e) => pageErrors.push(String(e)));
+  page.on('console', (m) => { if (m.type() === 'error') pageErrors.push(m.text()); });
+  await page.goto(base + '/');
+  await page.waitForFunction(() => window.azeecReady === true).catch((e) => {
+    throw new Error(`viewer page did not start: ${pageErrors.join('; ') || e.message}`);
+  });
+
+  const renderer = await page.evaluate(() => window.azeec.renderer());
+  const results = [];
+  for (const [i, job] of jobs.entries()) {
+    const result = { file: job.file, animation: job.animation };
+    try {
+      const info = await page.evaluate(([u, a]) => window.azeec.load(u, a), [`${base}/files/${i}.glb`, job.animation]);
+      result.clips = info.clips;
+      result.samples = await page.evaluate((t) => window.azeec.sample(t), job.times);
+      if (job.screenshot) {
+        await page.evaluate((t) => window.azeec.influencesAt(t), job.shotTime ?? job.times[0]);
+        await page.screenshot({ path: job.screenshot });
+        result.screenshot = job.screenshot;
+      }
+    } catch (err) {
+      result.error = String(err.message ?? err).split('\n')[0];
+    }
+    results.push(result);
+  }
+  return { renderer, results };
+}
+
+async function cleanup(state) {
+  // A close that hangs must not keep us alive: the exit handler of playwright kills the browser.
+  await Promise.race([state.context?.close().catch(() => {}), new Promise((r) => setTimeout(r, 5000))]);
+  state.server?.close();
+  if (state.profile) fs.rmSync(state.profile, { recursive: true, force: true, maxRetries: 3 });
+}
+
+async function main() {
+  let args;
+  try {
+    args = parseArgs(process.argv.slice(2));
+  } catch (err) {
+    if (!(err instanceof UsageError) && !(err instanceof SyntaxError)) throw err;
+    console.error(`viewer.mjs: ${err.message}`);
+    console.error('usage: node viewer.mjs FILE.glb --times T,T,... [--animation N] [--screenshot out.png --shot-time T]');
+    console.error('       node viewer.mjs --jobs jobs.json   [--timeout SECONDS]');
+    return 2;
+  }
+  const state = {};
+  let timer;
+  const timeout = new Promise((_, reject) => {
+    timer = setTimeout(() => reject(new Error(`timed out after ${args.timeout} s`)), args.timeout * 1000);
+  });
+  let out;
+  try {
+    out = await Promise.race([runJobs(args.jobs, state), timeout]);
+  } catch (err) {
+    console.error(`viewer.mjs: ${String(err.message ?? err).split('\n')[0]} (chromium: ${CHROMIUM})`);
+    return 3;
+  } finally {
+    clearTimeout(timer);
+    await cleanup(state);
+  }
+  const failed = out.results.filter((r) => r.error);
+  for (const r of failed) console.error(`viewer.mjs: ${r.file}: ${r.error}`);
+  const doc = args.single
+    ? { renderer: out.renderer, ...out.results[0] }
+    : { renderer: out.renderer, results: out.results };
+  process.stdout.write(JSON.stringify(doc, null, 2) + '\n');
+  return failed.length ? 1 : 0;
+}
+
+// exit() rather than exitCode: after a timeout a half-launched browser must not keep node alive.
+process.exit(await main());
