@@ -29,5 +29,14 @@ demo: setup
 test: setup js
 	$(PY) -m pytest -q
 
+# The built-in avatar: rebuilt from pinned PyPI wheels (sha256-checked), byte for byte.
+avatar: setup
+	$(PY) -m tools.avatar.build
+
+# Every morph at weight 1 beside neutral: out/avatar-sheet/*.png
+avatar-sheet: setup
+	$(PY) -m pip install -q -e '.[render]'
+	$(PY) -m tools.avatar.sheet
+
 clean:
 	rm -rf $(OUT) .pytest_cache

@@ -4,7 +4,7 @@ Reads the MakeHuman hm08 base mesh and the ARKit face units from the `anny`
 wheel and the MakeHuman expression units from the `makehuman` wheel (both as
 zip files, see fetch.py), cuts a head-neck-shoulders bust, evaluates the 94
 morph recipes of ``morphsets/azee94-recipes.toml`` and writes one glTF mesh
-whose primitives (skin, lashes, eyes, teeth, tongue) all carry the 94 targets
+whose primitives (skin, eyes, teeth, tongue) all carry the 94 targets
 as sparse accessors.  The output is byte-for-byte reproducible.
 
 Run:  .venv/bin/python -m tools.avatar.build   (or python tools/avatar/build.py)
@@ -296,6 +296,18 @@ class Recipes:
         s = smoothstep(-self.band, self.band, x)
         return s if side == "L" else 1.0 - s
 
+    def within(self, names: list[str]) -> np.ndarray:
+        """Soft mask of the union of named face regions (1 inside, 0 beyond 1.25 radii)."""
+        w = np.zeros(len(self.src.verts))
+        for name in names:
+            reg = self.data["region"][name]
+            p = self.src.verts.copy()
+            if reg.get("abs_x"):
+                p[:, 0] = np.abs(p[:, 0])
+            q = np.sqrt((((p - np.array(reg["centre"])) / np.array(reg["radius"])) ** 2).sum(1))
+            w = np.maximum(w, 1.0 - smoothstep(1.0, 1.25, q))
+        return w
+
     def field(self, f: dict) -> np.ndarray:
         src = self.src
         parts = f.get("part", "skin")
@@ -345,6 +357,8 @@ class Recipes:
             for m in r.get("masks", []):
                 x = self.src.verts[:, "xyz".index(m["axis"])]
                 d = d * smoothstep(m["from"], m["to"], x)[:, None]
+            if "within" in r:
+                d = d * self.within(r["within"])[:, None]
             if r.get("symmetric", True):
                 d = 0.5 * (d + self.mirror(d))
             if r.get("side") in ("L", "R"):

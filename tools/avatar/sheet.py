@@ -30,12 +30,17 @@ VIEWS = {"AU29": SIDE_VIEW, "AU18": SIDE_VIEW, "AU18_a": SIDE_VIEW, "AU21": {"ta
          "AU35": {"yaw": 35.0}}
 
 
+# The tongue shapes that stay inside a closed mouth are shown with the jaw dropped.
+CONTEXT = {"tongue_back_up": {"AU26": 1.0}, "tongue_up": {"AU26": 1.0}, "tongue_wide": {"AU26": 1.0}}
+FACE = {"target": (0.0, -0.03, 0.02), "distance": 0.3}
+
+
 def view_for(morph: dict) -> dict:
     if morph["id"] in VIEWS:
         return VIEWS[morph["id"]]
     if morph["region"] == "tongue" or morph["id"] in ("AU28", "AU28_a", "AU28_bottom", "AU32", "AU37"):
         return MOUTH_VIEW
-    return {}
+    return FACE
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -54,14 +59,15 @@ def main(argv: list[str] | None = None) -> None:
     neutral: dict[str, object] = {}
     tiles = []
     for m in morphs:
-        view = view_for(m)
-        key = repr(sorted(view.items()))
+        view, context = view_for(m), CONTEXT.get(m["id"], {})
+        key = repr((sorted(view.items()), sorted(context.items())))
         if key not in neutral:
-            neutral[key] = render.render_face(model, {}, size, view)
+            neutral[key] = render.render_face(model, context, size, view)
         pair = render.contact_sheet([("neutral", neutral[key]), (f"{m['id']} = 1", render.render_face(
-            model, {m["id"]: 1.0}, size, view))], columns=2, label_height=0)
+            model, {**context, m["id"]: 1.0}, size, view))], columns=2, label_height=0)
         pair.save(args.out / "morphs" / f"{m['id']}.png")
-        tiles.append((f"{m['id']}: {m['name']}", pair))
+        note = " (with AU26 on both)" if context else ""
+        tiles.append((f"{m['id']}: {m['name']}{note}", pair))
     for page in range(0, len(tiles), PER_PAGE):
         sheet = render.contact_sheet(tiles[page:page + PER_PAGE], columns=COLUMNS, label_height=22)
         path = args.out / f"sheet-{page // PER_PAGE + 1}.png"

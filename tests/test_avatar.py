@@ -1,0 +1,302 @@
+"""The shipped avatar avatars/makehuman-bust.glb: structure, compactness and morph quality.
+
+Reads the file with pygltflib and decodes the sparse targets here with numpy (independent
+of azeec's own reader).  Face regions come from morphsets/azee94-recipes.toml.  The
+rebuild test downloads the source wheels: run it with AZEEC_AVATAR_BUILD_TEST=1.
+"""
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+GLB = ROOT / "avatars" / "makehuman-bust.glb"
+MORPHS = tomllib.loads((ROOT / "morphsets" / "azee94.toml").read_text())["morph"]
+RECIPES = tomllib.loads((ROOT / "morphsets" / "azee94-recipes.toml").read_text())
+IDS = [m["id"] for m in MORPHS]
+BY_ID = {m["id"]: m for m in MORPHS}
+BAND = RECIPES["frame"]["midline_band"]
+
+MM = 1e-3
+# Regions a morph may also reach, beyond the one azee94.toml names (muscles act on neighbours).
+NEIGHBOURS = {
+    "brows": {"brows"},
+    "lids": {"lids", "brows", "cheeks"},
+    "cheeks": {"cheeks", "lids", "lips"},
+    "nose": {"nose", "cheeks", "lips", "brows"},
+    "lips": {"lips", "chin", "jaw", "cheeks"},
+    "chin": {"chin", "lips", "jaw"},
+    "jaw": {"jaw", "lips", "chin"},
+    "tongue": {"tongue", "lips", "jaw"},
+    "neck": {"neck", "jaw"},
+}
+# Regions a morph must not reach at all (beyond a trace).
+FAR = {"brows": {"lips", "chin", "jaw", "tongue"}, "lids": {"lips", "chin", "tongue"},
+       "nose": {"chin"}, "lips": {"brows"}, "jaw": {"brows"}, "chin": {"brows", "lids"},
+       "tongue": {"brows", "lids"}, "cheeks": {"brows"}, "neck": {"brows", "lids"}}
+
+
+def _view(gl, blob, index, dtype, count, width):
+    bv = gl.bufferViews[index]
+    return np.frombuffer(blob, dtype, count * width, bv.byteOffset or 0).reshape(count, width)
+
+
+def decode(gl, blob, index) -> np.ndarray:
+    acc = gl.accessors[index]
+    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[acc.type]
+    dtype = {5126: np.float32, 5123: np.uint16, 5125: np.uint32, 5121: np.uint8}[acc.componentType]
+    out = np.zeros((acc.count, width), dtype) if acc.bufferView is None else \
+        _view(gl, blob, acc.bufferView, dtype, acc.count, width).copy()
+    if acc.sparse:
+        sp = acc.sparse
+        itype = {5123: np.uint16, 5125: np.uint32, 5121: np.uint8}[sp.indices.componentType]
+        idx = _view(gl, blob, sp.indices.bufferView, itype, sp.count, 1)[:, 0]
+        out[idx] = _view(gl, blob, sp.values.bufferView, dtype, sp.count, width)
+    return out
+
+
+class Avatar:
+    def __init__(self, path: Path):
+        self.gl = pygltflib.GLTF2().load(str(path))
+        self.blob = self.gl.binary_blob()
+        (self.mesh,) = [m for m in self.gl.meshes if any(p.targets for p in m.primitives)]
+        prims = self.mesh.primitives
+        self.base = np.vstack([decode(self.gl, self.blob, p.attributes.POSITION) for p in prims]).astype(np.float64)
+        self.deltas = np.stack([np.vstack([decode(self.gl, self.blob, p.targets[k]["POSITION"]) for p in prims])
+                                for k in range(len(IDS))]).astype(np.float64)        # (94, n, 3)
+        self.part = np.concatenate([np.full(self.gl.accessors[p.attributes.POSITION].count, i)
+                                    for i, p in enumerate(prims)])
+        self.part_names = [self.gl.materials[p.material].name for p in prims]
+        self.mirror = self._mirror_map()
+
+    def _mirror_map(self) -> np.ndarray:
+        """Index of each vertex's mirror image (x -> -x), by nearest neighbour within its part."""
+        out = np.empty(len(self.base), dtype=np.int64)
+        for part in np.unique(self.part):
+            ids = np.flatnonzero(self.part == part)
+            p = self.base[ids]
+            r = p * [-1.0, 1.0, 1.0]
+            for s in range(0, len(ids), 512):
+                d = ((r[s:s + 512, None, :] - p[None, :, :]) ** 2).sum(-1)
+                out[ids[s:s + 512]] = ids[d.argmin(1)]
+        return out
+
+    def delta(self, mid: str) -> np.ndarray:
+        return self.deltas[IDS.index(mid)]
+
+
+@pytest.fixture(scope="module")
+def avatar() -> Avatar:
+    return Avatar(GLB)
+
+
+def in_region(p: np.ndarray, name: str) -> np.ndarray:
+    r = RECIPES["region"][name]
+    q = p.copy()
+    if r.get("abs_x"):
+        q[:, 0] = np.abs(q[:, 0])
+    return (((q - np.array(r["centre"])) / np.array(r["radius"])) ** 2).sum(1) <= 1.0
+
+
+def magnitude(d: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(d, axis=1)
+
+
+# ----------------------------------------------------------------------------- file
+
+def test_size_and_asset():
+    assert GLB.stat().st_size <= 2 * 1024 * 1024
+    gl = pygltflib.GLTF2().load(str(GLB))
+    assert gl.asset.generator == "azeec avatar build"
+    assert not gl.animations
+
+
+def test_licence_notices_beside_the_file():
+    text = (ROOT / "avatars" / "LICENSES.md").read_text()
+    for needle in ("CC0", "Apache", "NAVER", "sha256", "anny-0.6.2", "makehuman-1.3.2", "+X"):
+        assert needle in text
+    assert (ROOT / "avatars" / "LICENSE-Apache-2.0.txt").exists()
+    assert (ROOT / "avatars" / "LICENSE-CC0-1.0.txt").exists()
+
+
+def test_one_mesh_one_node_94_targets_in_order(avatar):
+    gl, mesh = avatar.gl, avatar.mesh
+    assert mesh.extras["targetNames"] == IDS
+    assert mesh.weights == [0.0] * len(IDS)
+    assert mesh.name == "azee-bust"
+    users = [n for n in gl.nodes if n.mesh == gl.meshes.index(mesh)]
+    assert len(users) == 1 and users[0].name == "azee-bust"
+    assert len(mesh.primitives) >= 4
+    for p in mesh.primitives:
+        assert len(p.targets) == len(IDS)
+    assert {"skin", "eyes", "teeth", "tongue"} <= set(avatar.part_names)
+
+
+def test_targets_are_sparse_or_empty_with_exact_bounds(avatar):
+    gl, blob = avatar.gl, avatar.blob
+    for p in avatar.mesh.primitives:
+        for t in p.targets:
+            acc = gl.accessors[t["POSITION"]]
+            assert acc.bufferView is None, "targets must be sparse (no dense bufferView)"
+            dense = decode(gl, blob, t["POSITION"])
+            if acc.sparse is None:
+                assert acc.min == [0.0, 0.0, 0.0] and acc.max == [0.0, 0.0, 0.0]
+                continue
+            bv = gl.bufferViews[acc.sparse.indices.bufferView]
+            idx = np.frombuffer(blob, np.uint16, acc.sparse.count, bv.byteOffset)
+            assert (np.diff(idx.astype(np.int64)) > 0).all()
+            assert acc.min == dense.min(0).tolist() and acc.max == dense.max(0).tolist()
+
+
+def test_frame_y_up_metres_facing_plus_z(avatar):
+    skin = avatar.base[avatar.part == avatar.part_names.index("skin")]
+    height = skin[:, 1].max() - skin[:, 1].min()
+    assert 0.25 < height < 0.5                      # a bust, in metres
+    eyes = avatar.base[avatar.part == avatar.part_names.index("eyes")]
+    assert eyes[:, 2].mean() > skin[:, 2].mean()    # the face looks along +Z
+    assert abs(eyes[:, 1].mean()) < 0.01            # origin between the eyes
+
+
+def test_validator_reports_no_errors_or_warnings():
+    jsbridge = pytest.importorskip("jsbridge")
+    (report,) = jsbridge.validate([GLB])
+    assert report["numErrors"] == 0 and report["numWarnings"] == 0, report["messages"][:5]
+
+
+# ----------------------------------------------------------------------------- morphs
+
+@pytest.mark.parametrize("mid", IDS)
+def test_morph_is_real_and_local(avatar, mid):
+    d = avatar.delta(mid)
+    m = magnitude(d)
+    assert m.max() >= 0.5 * MM, f"{mid} barely moves ({m.max() * 1e3:.2f} mm)"
+    region = BY_ID[mid]["region"]
+    inside = np.zeros(len(m), bool)
+    for name in NEIGHBOURS[region]:
+        inside |= in_region(avatar.base, name)
+    share = m[inside].sum() / m.sum()
+    assert share >= 0.9, f"{mid}: only {share:.0%} of the motion is in {sorted(NEIGHBOURS[region])}"
+    own = m[in_region(avatar.base, region)].sum() / m.sum()
+    assert own >= 0.3, f"{mid}: only {own:.0%} of the motion is in its region {region}"
+    far = np.zeros(len(m), bool)
+    for name in FAR[region]:
+        far |= in_region(avatar.base, name) & ~in_region(avatar.base, region)
+    assert m[far].sum() / m.sum() <= 0.05, f"{mid} moves {sorted(FAR[region])}"
+
+
+@pytest.mark.parametrize("mids,region", [
+    (("AU1", "AU2", "AU4"), "brows"),
+    (("AU5", "AU7", "AU43"), "lids"),
+    (("AU9", "AU38", "AU39"), "nose"),
+    (tuple(m["id"] for m in MORPHS if m.get("au") and 10 <= m["au"] <= 32 and m["region"] in ("lips", "jaw", "chin")),
+     "lips+jaw"),
+    (tuple(i for i in IDS if i.startswith("tongue_")), "tongue"),
+])
+def test_named_units_move_their_region(avatar, mids, region):
+    names = ["lips", "jaw", "chin"] if region == "lips+jaw" else [region]
+    inside = np.zeros(len(avatar.base), bool)
+    for n in names:
+        inside |= in_region(avatar.base, n)
+    for mid in mids:
+        m = magnitude(avatar.delta(mid))
+        assert m[inside].sum() / m.sum() >= 0.5, mid
+        assert inside[m.argmax()], f"{mid}: largest motion outside {region}"
+
+
+def test_tongue_shapes_move_the_tongue(avatar):
+    tongue = avatar.part == avatar.part_names.index("tongue")
+    for mid in [i for i in IDS if i.startswith("tongue_")] + ["AU19", "AU36", "AU26_tongue_out"]:
+        m = magnitude(avatar.delta(mid))
+        assert m[tongue].max() >= 2 * MM, mid
+    for mid in ("AU1", "AU12", "AU43"):
+        assert magnitude(avatar.delta(mid))[tongue].max() == 0.0
+
+
+def test_jaw_carries_lower_teeth_and_tongue(avatar):
+    teeth = avatar.part == avatar.part_names.index("teeth")
+    tongue = avatar.part == avatar.part_names.index("tongue")
+    d = avatar.delta("AU26")
+    assert d[teeth, 1].min() < -3 * MM and d[tongue, 1].min() < -3 * MM
+    still = magnitude(d[teeth]) < 0.1 * MM
+    assert 0.4 <= still.mean() <= 0.6               # the upper teeth stay with the skull
+
+
+def test_targets_pairwise_distinct(avatar):
+    flat = avatar.deltas.reshape(len(IDS), -1)
+    for i in range(len(IDS)):
+        diff = np.abs(flat[i + 1:] - flat[i]).max(1)
+        for j, dd in enumerate(diff, start=i + 1):
+            assert dd >= 0.3 * MM, f"{IDS[i]} and {IDS[j]} are (nearly) the same shape"
+
+
+@pytest.mark.parametrize("mid", [m["id"] for m in MORPHS if "alt_of" in m])
+def test_alternative_differs_visibly_from_base(avatar, mid):
+    a, b = avatar.delta(mid), avatar.delta(BY_ID[mid]["alt_of"])
+    diff = magnitude(a - b)
+    assert diff.max() >= 1.5 * MM
+    assert (diff >= 0.5 * MM).sum() >= 20, "the difference is a few vertices only"
+
+
+# ----------------------------------------------------------------------------- sides
+
+SIDED = [m["id"] for m in MORPHS if m["side"] == "L"]
+
+
+@pytest.mark.parametrize("left", SIDED)
+def test_pairs_mirror_each_other(avatar, left):
+    right = left[:-2] + "_R"
+    dl, dr = avatar.delta(left), avatar.delta(right)
+    mirrored = dl[avatar.mirror] * [-1.0, 1.0, 1.0]
+    assert np.abs(mirrored - dr).max() <= 2e-6, f"{right} is not the mirror image of {left}"
+
+
+@pytest.mark.parametrize("left", [i for i in SIDED if not i.startswith("AU30")])
+def test_left_moves_only_the_avatars_left(avatar, left):
+    """FACS convention: `_L` is the avatar's own left, +X in the file."""
+    x = avatar.base[:, 0]
+    for mid, sign in ((left, 1.0), (left[:-2] + "_R", -1.0)):
+        m = magnitude(avatar.delta(mid))
+        assert m[sign * x < -BAND].max() == 0.0, f"{mid} moves the other half"
+        assert m[sign * x > BAND].max() >= 0.5 * MM
+
+
+@pytest.mark.parametrize("left", [i for i in SIDED if not i.startswith("AU30")])
+def test_both_sides_sum_to_the_bilateral_morph(avatar, left):
+    both = left[:-2]
+    total = avatar.delta(left) + avatar.delta(both + "_R")
+    assert np.abs(total - avatar.delta(both)).max() <= 0.1 * MM
+
+
+def test_jaw_sideways_left_moves_to_plus_x(avatar):
+    chin = in_region(avatar.base, "chin")
+    assert avatar.delta("AU30_L")[chin, 0].mean() > 1 * MM
+    assert avatar.delta("AU30_R")[chin, 0].mean() < -1 * MM
+
+
+@pytest.mark.parametrize("mid", [m["id"] for m in MORPHS if m["side"] == "both"])
+def test_bilateral_morphs_are_symmetric(avatar, mid):
+    d = avatar.delta(mid)
+    assert np.abs(d[avatar.mirror] * [-1.0, 1.0, 1.0] - d).max() <= 2e-6
+
+
+# ----------------------------------------------------------------------------- build
+
+def test_recipes_cover_the_morphset():
+    assert set(RECIPES["morph"]) == set(IDS)
+
+
+@pytest.mark.skipif(os.environ.get("AZEEC_AVATAR_BUILD_TEST") != "1",
+                    reason="downloads the source wheels; set AZEEC_AVATAR_BUILD_TEST=1")
+def test_build_is_reproducible(tmp_path):
+    from tools.avatar import build
+
+    a, b = tmp_path / "a.glb", tmp_path / "b.glb"
+    build.build(a, write_licences=False)
+    build.build(b, write_licences=False)
+    assert a.read_bytes() == b.read_bytes()
+    assert a.read_bytes() == GLB.read_bytes(), "the shipped avatar is stale: run `make avatar`"
