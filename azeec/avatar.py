@@ -1,13 +1,31 @@
-"""Avatars: a glTF document and the morph targets azeec can drive in it."""
+"""Avatars: a glTF document and the morph targets azeec can drive in it.
+
+The document is kept as the JSON the file holds (a dict), not re-encoded through
+pygltflib, so everything azeec does not know survives untouched: extensions,
+extras, unknown properties, other animations, skins, textures.  Only the buffers
+change: a .gltf's external or data-URI buffers and images are gathered into the
+single binary chunk of the .glb azeec writes.  External URIs must be relative
+paths inside the avatar's own folder; absolute paths, schemes and `..` that
+escape the folder are refused (E502).
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass
+import base64
+import json
+import struct
+from dataclasses import dataclass, field
 from pathlib import Path
+from urllib.parse import unquote
 
 from .diagnostics import CompileError, error
 from .resources import data
 
 BUILTIN = "makehuman-bust.glb"
+GLB_MAGIC, JSON_CHUNK, BIN_CHUNK = b"glTF", 0x4E4F534A, 0x004E4942
+ALIGN = 16
+MIME = {b"\x89PNG": "image/png", b"\xff\xd8\xff": "image/jpeg", b"\xabKTX": "image/ktx2"}
+MIME_BY_SUFFIX = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp",
+                  ".ktx2": "image/ktx2"}
 
 
 @dataclass(frozen=True)
@@ -20,13 +38,24 @@ class MorphTarget:
 
 @dataclass
 class Avatar:
-    document: object          # pygltflib.GLTF2
+    gltf: dict                # the glTF JSON, buffers merged into buffer 0 (the GLB chunk)
     blob: bytes               # the GLB binary chunk
     targets: tuple[MorphTarget, ...]
     source: str
+    # VRM 1.0 expressions: folded name -> [(node, target index, weight)]
+    expressions: dict[str, list[tuple[int, int, float]]] = field(default_factory=dict)
+    _document: object = None
 
     def target_names(self) -> set[str]:
         return {n for t in self.targets for n in t.names}
+
+    @property
+    def document(self):
+        """The same document as a pygltflib.GLTF2 (read-only use; export works on `gltf`)."""
+        if self._document is None:
+            import pygltflib
+            self._document = pygltflib.GLTF2.load_from_bytes(glb_bytes(self.gltf, self.blob))
+        return self._document
 
 
 def builtin_avatar_bytes() -> bytes:
@@ -34,35 +63,200 @@ def builtin_avatar_bytes() -> bytes:
 
 
 def load_avatar(path: Path | None = None) -> Avatar:
-    """The built-in bust, or a user's .glb."""
-    import pygltflib
-
+    """The built-in bust, or a user's .glb or .gltf."""
     if path is None:
-        raw, source = builtin_avatar_bytes(), f"built-in {BUILTIN}"
+        raw, source, folder = builtin_avatar_bytes(), f"built-in {BUILTIN}", None
     else:
         try:
-            raw, source = Path(path).read_bytes(), str(path)
+            raw, source, folder = Path(path).read_bytes(), str(path), Path(path).resolve().parent
         except OSError as exc:
             raise CompileError(error("E301", f"cannot read avatar {path}: {exc.strerror}")) from None
+    gltf, chunk = parse_container(raw, source)
+    gltf, blob = gather_buffers(gltf, chunk, folder, source)
+    return Avatar(gltf, blob, morph_targets(gltf), source, vrm_expressions(gltf))
+
+
+def parse_container(raw: bytes, source: str) -> tuple[dict, bytes | None]:
+    """The JSON and the BIN chunk of a .glb, or the JSON of a .gltf (no chunk)."""
+    def bad(why: str):
+        return CompileError(error("E501", f"{source} is not a readable glTF file: {why}"))
+    if raw[:4] == GLB_MAGIC:
+        if len(raw) < 20:
+            raise bad("truncated GLB header")
+        _, version, length = struct.unpack_from("<4sII", raw, 0)
+        if version != 2:
+            raise bad(f"GLB version {version}, azeec reads version 2")
+        length = min(length, len(raw))
+        offset, text, chunk = 12, None, None
+        while offset + 8 <= length:
+            size, kind = struct.unpack_from("<II", raw, offset)
+            body = raw[offset + 8: offset + 8 + size]
+            if len(body) < size:
+                raise bad("a chunk runs past the end of the file")
+            if kind == JSON_CHUNK and text is None:
+                text = body
+            elif kind == BIN_CHUNK and chunk is None:
+                chunk = bytes(body)
+            offset += 8 + size + (-size % 4)
+        if text is None:
+            raise bad("no JSON chunk")
+    else:
+        text, chunk = raw, None
     try:
-        document = pygltflib.GLTF2.load_from_bytes(raw)
-    except Exception as exc:  # pygltflib raises many kinds on bad input
-        raise CompileError(error("E501", f"{source} is not a readable glTF binary: {exc}")) from None
-    blob = document.binary_blob() or b""
-    return Avatar(document, blob, _morph_targets(document), source)
+        gltf = json.loads(bytes(text).decode("utf-8").rstrip(" \x00"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise bad(f"the JSON does not parse ({exc})") from None
+    if not isinstance(gltf, dict) or not isinstance(gltf.get("asset"), dict):
+        raise bad("no glTF `asset` object")
+    if not str(gltf["asset"].get("version", "")).startswith("2."):
+        raise bad(f"glTF version {gltf['asset'].get('version')!r}, azeec reads 2.x")
+    return gltf, chunk
 
 
-def _morph_targets(document) -> tuple[MorphTarget, ...]:
-    found = []
-    for index, node in enumerate(document.nodes or []):
-        if node.mesh is None:
+def read_uri(uri: str, folder: Path | None, source: str, what: str) -> tuple[bytes, str | None]:
+    """Bytes of a data: URI, or of a relative file inside `folder`; (bytes, mime type or None)."""
+    if uri.startswith("data:"):
+        head, _, body = uri.partition(",")
+        mime = head[5:].split(";")[0] or None
+        try:
+            payload = base64.b64decode(body, validate=False) if ";base64" in head else unquote(body).encode("latin-1")
+        except (ValueError, UnicodeEncodeError) as exc:
+            raise CompileError(error("E502", f"{source}: {what} has a malformed data URI ({exc})")) from None
+        return payload, mime
+    path = unquote(uri)
+    refuse = None
+    if folder is None:
+        refuse = "the built-in avatar has no folder"
+    elif ":" in path.split("/")[0] or path.startswith(("/", "\\")) or "\\" in path:
+        refuse = "absolute paths and URI schemes are not followed"
+    else:
+        target = (folder / path).resolve()
+        if not target.is_relative_to(folder):
+            refuse = "it points outside the avatar's folder"
+    if refuse:
+        raise CompileError(error("E502", f"{source}: refusing {what} URI {uri!r}: {refuse}",
+                                 hint="keep buffers and images next to the .gltf, or pack it as a .glb"))
+    try:
+        return target.read_bytes(), MIME_BY_SUFFIX.get(target.suffix.lower())
+    except OSError as exc:
+        raise CompileError(error("E502", f"{source}: cannot read {what} {uri!r}: {exc.strerror}")) from None
+
+
+def gather_buffers(gltf: dict, chunk: bytes | None, folder: Path | None, source: str) -> tuple[dict, bytes]:
+    """One buffer for everything: every buffer, and every image given by URI, packed in order."""
+    buffers = gltf.get("buffers") or []
+    if len(buffers) <= 1 and not any("uri" in b for b in buffers) \
+            and not any("uri" in im for im in gltf.get("images") or []):
+        blob = chunk or b""
+        if buffers and len(blob) < buffers[0].get("byteLength", 0):
+            raise CompileError(error("E501", f"{source}: the binary chunk is shorter than buffer 0"))
+        return gltf, blob
+    blob = bytearray()
+    bases = []
+    for i, buf in enumerate(buffers):
+        if "uri" in buf:
+            payload, _ = read_uri(buf["uri"], folder, source, f"buffer {i}")
+        elif i == 0 and chunk is not None:
+            payload = chunk
+        else:
+            raise CompileError(error("E501", f"{source}: buffer {i} has no uri and no GLB chunk"))
+        need = int(buf.get("byteLength", len(payload)))
+        if len(payload) < need:
+            raise CompileError(error("E501", f"{source}: buffer {i} holds {len(payload)} bytes, "
+                                             f"byteLength says {need}"))
+        blob.extend(b"\x00" * (-len(blob) % ALIGN))
+        bases.append(len(blob))
+        blob.extend(payload[:need])
+    for view in gltf.get("bufferViews") or []:
+        b = int(view.get("buffer", 0))
+        if not 0 <= b < len(bases):
+            raise CompileError(error("E501", f"{source}: a bufferView names buffer {b}, which does not exist"))
+        view["byteOffset"] = int(view.get("byteOffset", 0)) + bases[b]
+        view["buffer"] = 0
+    views = gltf.setdefault("bufferViews", [])
+    for i, image in enumerate(gltf.get("images") or []):
+        if "uri" not in image:
             continue
-        mesh = document.meshes[node.mesh]
-        count = len(mesh.primitives[0].targets or []) if mesh.primitives else 0
+        payload, mime = read_uri(image["uri"], folder, source, f"image {i}")
+        mime = image.get("mimeType") or _sniff(payload) or mime
+        if mime is None:
+            raise CompileError(error("E501", f"{source}: image {i} ({image['uri']!r}) has no known type"))
+        blob.extend(b"\x00" * (-len(blob) % ALIGN))
+        views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(payload)})
+        blob.extend(payload)
+        del image["uri"]
+        image["bufferView"] = len(views) - 1
+        image["mimeType"] = mime
+    if not views:
+        del gltf["bufferViews"]
+    blob.extend(b"\x00" * (-len(blob) % 4))
+    if blob:
+        first = dict(buffers[0]) if buffers else {}
+        first.pop("uri", None)
+        first["byteLength"] = len(blob)
+        gltf["buffers"] = [first]
+    else:
+        gltf.pop("buffers", None)
+    return gltf, bytes(blob)
+
+
+def _sniff(payload: bytes) -> str | None:
+    for magic, mime in MIME.items():
+        if payload.startswith(magic):
+            return mime
+    if payload[:4] == b"RIFF" and payload[8:12] == b"WEBP":
+        return "image/webp"
+    return None
+
+
+def morph_targets(gltf: dict) -> tuple[MorphTarget, ...]:
+    found = []
+    meshes = gltf.get("meshes") or []
+    for index, node in enumerate(gltf.get("nodes") or []):
+        mesh_index = node.get("mesh")
+        if mesh_index is None or not 0 <= mesh_index < len(meshes):
+            continue
+        mesh = meshes[mesh_index]
+        primitives = mesh.get("primitives") or []
+        count = len(primitives[0].get("targets") or []) if primitives else 0
         if not count:
             continue
-        names = (mesh.extras or {}).get("targetNames") if isinstance(mesh.extras, dict) else None
-        if not names or len(names) != count:
+        extras = mesh.get("extras")
+        names = extras.get("targetNames") if isinstance(extras, dict) else None
+        if not isinstance(names, list) or len(names) != count:
             names = [f"target_{i}" for i in range(count)]
-        found.append(MorphTarget(index, node.mesh, tuple(str(n) for n in names)))
+        found.append(MorphTarget(index, mesh_index, tuple(str(n) for n in names)))
     return tuple(found)
+
+
+def vrm_expressions(gltf: dict) -> dict[str, list[tuple[int, int, float]]]:
+    """VRM 1.0 (VRMC_vrm) expressions and the morph targets each one moves."""
+    from .profiles import fold
+
+    vrm = (gltf.get("extensions") or {}).get("VRMC_vrm")
+    if not isinstance(vrm, dict):
+        return {}
+    out: dict[str, list[tuple[int, int, float]]] = {}
+    groups = vrm.get("expressions") or {}
+    for group in ("preset", "custom"):
+        for name, expr in (groups.get(group) or {}).items():
+            binds = []
+            for b in (expr or {}).get("morphTargetBinds") or []:
+                try:
+                    binds.append((int(b["node"]), int(b["index"]), float(b.get("weight", 1.0))))
+                except (KeyError, TypeError, ValueError):
+                    continue
+            if binds:
+                out.setdefault(fold(name), binds)
+    return out
+
+
+def glb_bytes(gltf: dict, blob: bytes) -> bytes:
+    """A GLB container: the JSON chunk (space padded) and the BIN chunk (zero padded)."""
+    text = json.dumps(gltf, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    chunks = struct.pack("<II", len(text), JSON_CHUNK) + text
+    if blob:
+        body = bytes(blob) + b"\x00" * (-len(blob) % 4)
+        chunks += struct.pack("<II", len(body), BIN_CHUNK) + body
+    return struct.pack("<4sII", GLB_MAGIC, 2, 12 + len(chunks)) + chunks

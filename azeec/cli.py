@@ -43,22 +43,51 @@ def build_parser() -> argparse.ArgumentParser:
                        help="AZee notation of the input (default: detected)")
         p.add_argument("--lexicon", action="append", type=Path, default=[], metavar="FILE",
                        help="extra lexicon of signs and durations (TOML); may repeat")
+        p.add_argument("--rules", action="append", type=Path, default=[], metavar="FILE",
+                       help="extra AZee rule definitions (.azee, like templates/); may repeat")
         p.add_argument("--rest", type=_non_negative, default=0.5, metavar="SECONDS",
                        help="neutral face before, between and after utterances (default 0.5)")
         p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
+
+    def schedule_options(p):
+        p.add_argument("--link-gap", type=_non_negative, default=0.4, metavar="SECONDS",
+                       help="face blocks this close are linked apex to apex (default 0.4)")
+        p.add_argument("--combine", type=Path, metavar="TOML",
+                       help="combination policies instead of the built-in templates/combine.toml")
+
+    def profile_options(p):
+        p.add_argument("--profile", metavar="NAME", help="morph profile for the avatar's targets: azee, facs, "
+                       "arkit, vrm (default: detected for each mesh)")
+        p.add_argument("--profile-file", type=Path, metavar="TOML", help="your own morph profile (docs/avatars.md)")
 
     p = sub.add_parser("compile", help="compile an .azee file to a .glb animation")
     p.add_argument("input", type=Path)
     p.add_argument("-o", "--output", type=Path, help="output .glb (default: the input's name with .glb)")
     p.add_argument("--sample", type=_positive, metavar="FPS",
                    help="LINEAR keys resampled at FPS instead of exact CUBICSPLINE curves")
-    p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar instead of the built-in bust")
+    p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
+                   "the built-in bust")
+    profile_options(p)
     p.add_argument("--name", default="utterance", help="animation name in the file (default: utterance)")
+    p.add_argument("--emit-score", type=Path, metavar="JSON",
+                   help="also write the timed blocks and every morph's keys, traced to their rules")
+    schedule_options(p)
+    source_options(p)
+
+    p = sub.add_parser("plot", help="draw each active morph's weight over time, with the blocks under it")
+    p.add_argument("input", type=Path)
+    p.add_argument("-o", "--output", type=Path, help="output .png (default: the input's name with .png)")
+    schedule_options(p)
     source_options(p)
 
     p = sub.add_parser("check", help="report diagnostics only")
     p.add_argument("inputs", type=Path, nargs="+")
     source_options(p)
+
+    p = sub.add_parser("avatar-check", help="which AZee morphs an avatar shows exactly, approximately or not")
+    p.add_argument("avatar", type=Path, help=".glb or .gltf")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    profile_options(p)
 
     sub.add_parser("rules", help="list the rules, their parameters and what they do")
     sub.add_parser("morphs", help="list the morph set")
@@ -93,7 +122,8 @@ def _report(diagnostics: list[Diagnostic], sources: Sources, quiet: bool = False
 
 def _options(args, **extra):
     from .compiler import Options
-    return Options(notation=args.notation, rest=args.rest, lexicons=tuple(args.lexicon), **extra)
+    return Options(notation=args.notation, rest=args.rest, lexicons=tuple(args.lexicon), rules=tuple(args.rules),
+                   **extra)
 
 
 def cmd_compile(args) -> int:
@@ -102,10 +132,14 @@ def cmd_compile(args) -> int:
 
     output = args.output or args.input.with_suffix(".glb")
     sources = Sources()
-    if same_file(args.input, output) or any(same_file(p, output) for p in args.lexicon):
-        print(f"azeec: error[E303]: refusing to write the output over an input file: {output}", file=sys.stderr)
-        return EXIT_USAGE
-    options = _options(args, sample_fps=args.sample, avatar=args.avatar, animation_name=args.name)
+    inputs = [args.input, *args.lexicon, *args.rules, *(p for p in (args.avatar, args.combine, args.profile_file) if p)]
+    for target in (output, args.emit_score):
+        if target is not None and any(same_file(p, target) for p in inputs):
+            print(f"azeec: error[E303]: refusing to write over an input file: {target}", file=sys.stderr)
+            return EXIT_USAGE
+    options = _options(args, sample_fps=args.sample, avatar=args.avatar, animation_name=args.name,
+                       link_gap=args.link_gap, combine=args.combine, profile=args.profile,
+                       profile_file=args.profile_file)
     try:
         result = compile_file(args.input, options, sources)
     except CompileError as exc:
@@ -116,6 +150,35 @@ def cmd_compile(args) -> int:
         if output.parent and not output.parent.exists():
             output.parent.mkdir(parents=True, exist_ok=True)
         write_atomic(output, result.glb)
+        if args.emit_score:
+            from .trace import score_json
+            write_atomic(args.emit_score, score_json(result).encode("utf-8"))
+    except OSError as exc:
+        print(f"azeec: error[E304]: cannot write {exc.filename or output}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_OUTPUT
+    return EXIT_OK
+
+
+def cmd_plot(args) -> int:
+    from .compiler import compile_file
+    from .output import write_atomic
+
+    output = args.output or args.input.with_suffix(".png")
+    sources = Sources()
+    try:
+        result = compile_file(args.input, _options(args, link_gap=args.link_gap, combine=args.combine), sources,
+                              export=False)
+    except CompileError as exc:
+        _report(exc.diagnostics, sources)
+        return EXIT_INPUT
+    _report(result.diagnostics, sources, args.quiet)
+    try:
+        from .plot import plot_png
+    except ImportError as exc:
+        print(f"azeec: error[E305]: plotting needs matplotlib ({exc}); pip install 'azeec[plot]'", file=sys.stderr)
+        return EXIT_OUTPUT
+    try:
+        write_atomic(output, plot_png(result, title=args.input.name))
     except OSError as exc:
         print(f"azeec: error[E304]: cannot write {output}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_OUTPUT
@@ -161,4 +224,9 @@ def cmd_morphs(args) -> int:
     return EXIT_OK
 
 
-COMMANDS = {"compile": cmd_compile, "check": cmd_check, "rules": cmd_rules, "morphs": cmd_morphs}
+def cmd_avatar_check(args) -> int:
+    from .avatar_check import run
+    return run(args)
+
+
+COMMANDS = {"avatar-check": cmd_avatar_check, "compile": cmd_compile, "check": cmd_check, "rules": cmd_rules, "morphs": cmd_morphs, "plot": cmd_plot}

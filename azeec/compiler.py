@@ -13,8 +13,13 @@ class Options:
     rest: float = 0.5                 # seconds of neutral face around the utterances
     sample_fps: float | None = None   # LINEAR resampling instead of CUBICSPLINE
     lexicons: tuple[Path, ...] = ()
+    rules: tuple[Path, ...] = ()      # the user's own rule definitions, on top of templates/
     avatar: Path | None = None
     animation_name: str = "utterance"
+    link_gap: float = 0.4             # longest gap bridged by an intermediate block
+    combine: Path | None = None       # combination policies instead of templates/combine.toml
+    profile: str | None = None        # morph profile forced by name (default: detected per mesh)
+    profile_file: Path | None = None  # a user's morph profile (TOML), forced
 
 
 @dataclass
@@ -38,7 +43,10 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
     sources = sources if sources is not None else Sources()
     sources.add(file, text)
     result = Result()
-    library = load_library(list(options.lexicons))
+    library = load_library(list(options.lexicons), list(options.rules))
+    if options.combine is not None:
+        from .library import _read, set_combine
+        set_combine(library, _read(options.combine), str(options.combine))
     for name, body in library.sources.items():
         sources.add(name, body)
     morphset = load_morphset()
@@ -49,7 +57,7 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
     from .keys import cubic_keys, sampled_keys
     from .schedule import schedule
 
-    result.timeline = schedule(result.score, library, morphset)
+    result.timeline = schedule(result.score, library, morphset, options.link_gap)
     result.diagnostics += result.timeline.diagnostics
     if options.sample_fps:
         result.keyframes = sampled_keys(result.timeline, options.sample_fps)
@@ -57,11 +65,14 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
         result.keyframes = cubic_keys(result.timeline)
     if export:
         from .avatar import load_avatar
-        from .export import bind, export_glb
+        from .export import bind, export_glb, overflow_warnings
 
         avatar = load_avatar(options.avatar)
-        bindings, problems = bind(avatar, result.keyframes)
+        uses = {m: list(dict.fromkeys(f"{c.rule} ({c.origin})" for c in curve.sources()))
+                for m, curve in result.timeline.curves.items()}
+        bindings, problems = bind(avatar, result.keyframes, options.profile, options.profile_file, uses)
         result.diagnostics += problems
+        result.diagnostics += overflow_warnings(avatar, result.keyframes, bindings)
         result.glb = export_glb(avatar, result.keyframes, bindings, options.animation_name)
     return result
 

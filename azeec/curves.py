@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-EPS = 1e-9
+EPS = 1e-6   # one-sided probes: wider than float32 time rounding (~1e-7 s)
 
 
 def _linear(s):
@@ -94,6 +94,68 @@ class Contribution:
     rule: str
     origin: str
     block: str
+    priority: float = 0.0
+
+    def presence(self, t: np.ndarray, side: float = 1.0):
+        """How far the envelope is in, 0..1 (its value over its apex weight)."""
+        v, s = self.envelope.eval(t, side)
+        w = abs(self.weight) or 1.0
+        return np.clip(np.abs(v) / w, 0.0, 1.0), np.sign(v) * s / w
+
+
+POLICIES = ("sum", "max", "priority")
+
+
+def combine(contributions, t: np.ndarray, side: float, policy: str = "sum"):
+    """Value and slope of several contributions to one morph under a policy.
+
+    sum: the seed's weighted sum. max: the strongest positive contribution.
+    priority: each priority level masks the levels below it by one minus its
+    presence, so a higher rule takes the morph over as it rises and hands it
+    back as it falls.
+    """
+    value = np.zeros_like(t)
+    slope = np.zeros_like(t)
+    if not contributions:
+        return value, slope
+    if policy == "sum":
+        for c in contributions:
+            v, s = c.envelope.eval(t, side)
+            value += v
+            slope += s
+        return value, slope
+    if policy == "max":
+        probe = t + side * EPS
+        best_probe = np.zeros_like(t)
+        for c in contributions:
+            v, s = c.envelope.eval(t, side)
+            pv, _ = c.envelope.eval(probe, side)
+            better = pv > best_probe
+            value = np.where(better, v, value)
+            slope = np.where(better, s, slope)
+            best_probe = np.where(better, pv, best_probe)
+        return value, slope
+    if policy == "priority":
+        mask = np.ones_like(t)
+        mask_slope = np.zeros_like(t)
+        for level in sorted({c.priority for c in contributions}, reverse=True):
+            members = [c for c in contributions if c.priority == level]
+            lv, ls = combine(members, t, side, "sum")
+            value += mask * lv
+            slope += mask * ls + mask_slope * lv
+            presence = np.zeros_like(t)
+            presence_slope = np.zeros_like(t)
+            probe_best = np.full_like(t, -1.0)
+            for c in members:
+                p, ps = c.presence(t, side)
+                pp, _ = c.presence(t + side * EPS, side)
+                better = pp > probe_best
+                presence = np.where(better, p, presence)
+                presence_slope = np.where(better, ps, presence_slope)
+                probe_best = np.where(better, pp, probe_best)
+            mask, mask_slope = mask * (1.0 - presence), mask_slope * (1.0 - presence) - mask * presence_slope
+        return value, slope
+    raise ValueError(f"unknown combination policy {policy!r}")
 
 
 @dataclass(frozen=True)
@@ -104,29 +166,23 @@ class MorphCurve:
     borrowed: tuple[Contribution, ...] = ()   # the antagonist's contributions
     low: float = 0.0
     high: float = 1.0
+    policy: str = "sum"
 
-    @staticmethod
-    def _sum(contributions, t, side):
-        value = np.zeros_like(t)
-        slope = np.zeros_like(t)
-        for c in contributions:
-            v, s = c.envelope.eval(t, side)
-            value += v
-            slope += s
-        return value, slope
+    def net(self, contributions, t, side=1.0):
+        return combine(contributions, np.asarray(t, dtype=float), side, self.policy)
 
     def raw(self, t: np.ndarray, side: float = 1.0):
-        """The weighted sum before clamping: own net plus the antagonist's deficit."""
+        """The combined weight before clamping: own net plus the antagonist's deficit."""
         t = np.asarray(t, dtype=float)
-        value, slope = self._sum(self.own, t, side)
+        value, slope = self.net(self.own, t, side)
         if self.antagonist is None:
             return value, slope
-        probe_v, _ = self._sum(self.own, t + side * EPS, side)
+        probe_v, _ = self.net(self.own, t + side * EPS, side)
         keep = probe_v > 0
         value, slope = np.where(keep, value, 0.0), np.where(keep, slope, 0.0)
         if self.borrowed:
-            bv, bs = self._sum(self.borrowed, t, side)
-            probe_b, _ = self._sum(self.borrowed, t + side * EPS, side)
+            bv, bs = self.net(self.borrowed, t, side)
+            probe_b, _ = self.net(self.borrowed, t + side * EPS, side)
             deficit = probe_b < 0
             value = value + np.where(deficit, -bv, 0.0)
             slope = slope + np.where(deficit, -bs, 0.0)
@@ -147,14 +203,23 @@ class MorphCurve:
         return sorted({k for c in self.own + self.borrowed for k in c.envelope.knots()})
 
     def kinks(self, a: float, b: float, samples: int = 32) -> list[float]:
-        """Times in (a, b) where a sum crosses zero or a bound: the curve bends there."""
+        """Times in (a, b) where the curve bends: a sum crossing zero or a bound,
+        or (max, priority) one contribution overtaking another."""
         t = np.linspace(a, b, samples + 1)
         found: list[float] = []
         probes = [lambda x: self.raw(x)[0] - self.high, lambda x: self.raw(x)[0] - self.low]
         if self.antagonist is not None:
-            probes.append(lambda x: self._sum(self.own, x, 1.0)[0])
+            probes.append(lambda x: self.net(self.own, x)[0])
             if self.borrowed:
-                probes.append(lambda x: self._sum(self.borrowed, x, 1.0)[0])
+                probes.append(lambda x: self.net(self.borrowed, x)[0])
+        if self.policy != "sum":
+            pool = self.own + self.borrowed
+            for i, c in enumerate(pool):
+                for d in pool[i + 1:]:
+                    if self.policy == "max":
+                        probes.append(lambda x, c=c, d=d: c.envelope.eval(x)[0] - d.envelope.eval(x)[0])
+                    elif c.priority == d.priority:
+                        probes.append(lambda x, c=c, d=d: c.presence(x)[0] - d.presence(x)[0])
         for probe in probes:
             y = probe(t)
             for i in np.nonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)[0]:

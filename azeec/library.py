@@ -49,6 +49,7 @@ class Library:
     rules: dict[str, Rule] = field(default_factory=dict)
     signs: dict[str, Sign] = field(default_factory=dict)
     motions: dict[str, dict] = field(default_factory=dict)
+    combine: dict = field(default_factory=dict)
     settings: dict[str, float] = field(default_factory=dict)
     sources: dict[str, str] = field(default_factory=dict)
 
@@ -69,6 +70,8 @@ def load_library(extra_lexicons: list[Path] = (), extra_rules: list[Path] = ()) 
         _add_signs(lib, _read(path), str(path))
     motion = data("templates").joinpath("motion.toml")
     _add_motions(lib, motion.read_text("utf-8"), "templates/motion.toml")
+    combine = data("templates").joinpath("combine.toml")
+    set_combine(lib, combine.read_text("utf-8"), "templates/combine.toml")
     check_cycles(lib)
     return lib
 
@@ -172,8 +175,51 @@ def _add_motions(lib: Library, text: str, file: str) -> None:
     lib.sources[file] = text
     doc = _toml(text, file)
     lib.settings.update({k: float(v) for k, v in doc.get("settings", {}).items()})
+    from .motion import check_template
+
+    lines = text.splitlines()
     for name, template in doc.get("motion", {}).items():
+        problem = check_template(name, template) if isinstance(template, dict) else f"motion.{name} must be a table"
+        if problem:
+            raise CompileError(error("E405", problem, Span(file, _line_of(lines, f"[motion.{name}]"), 1)))
         lib.motions[name] = dict(template)
+
+
+def set_combine(lib: Library, text: str, file: str) -> None:
+    """The combination policies (templates/combine.toml, or --combine FILE)."""
+    from .curves import POLICIES
+
+    lib.sources[file] = text
+    doc = _toml(text, file)
+    lines = text.splitlines()
+    policies = {"default": doc.get("default", "sum")}
+    groups = doc.get("group", {})
+    if not isinstance(groups, dict):
+        raise CompileError(error("E404", "[group.NAME] tables expected", Span(file, 1, 1)))
+    for name, group in groups.items():
+        where = Span(file, _line_of(lines, f"[group.{name}]"), 1)
+        if not isinstance(group, dict) or not isinstance(group.get("morphs"), list):
+            raise CompileError(error("E404", f"group {name} needs a list of morphs", where))
+        policies[f"group:{name}"] = group.get("policy", "sum")
+    for key, policy in policies.items():
+        if policy not in POLICIES:
+            raise CompileError(error("E404", f"unknown combination policy {policy!r} for {key.replace('group:', '')}",
+                                     Span(file, _line_of(lines, "default") if key == "default" else 1, 1),
+                                     hint=f"expected one of {', '.join(POLICIES)}"))
+    by_morph: dict[str, str] = {}
+    for name, group in groups.items():
+        for morph in group["morphs"]:
+            if morph in by_morph:
+                raise CompileError(error("E404", f"morph {morph} is in two groups ({by_morph[morph]}, {name})",
+                                         Span(file, _line_of(lines, f"[group.{name}]"), 1)))
+            by_morph[morph] = name
+    priority = doc.get("priority", {})
+    if not isinstance(priority, dict) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in priority.values()):
+        raise CompileError(error("E404", "[priority] maps rule names to numbers", Span(file, 1, 1)))
+    lib.combine = {"default": policies["default"],
+                   "morphs": {m: policies[f"group:{g}"] for m, g in by_morph.items()},
+                   "groups": by_morph, "priority": {k: float(v) for k, v in priority.items()}}
 
 
 def references(expr: ast.Expr) -> set[str]:

@@ -1,11 +1,12 @@
 """Schedule: give every morph a weight curve from the score's face blocks.
 
-Each face block rises from neutral to its apex over its onset, holds, and
-returns over its offset, ending with the block (the motion template says how
-long and with which ease). Concurrent contributions to a morph add up, as in
-the seed's v' = v + sum(a_j dv_j); a negative net weight goes to the morph's
-antagonist; the sum is clamped to the morph's range, and each clamp is
-reported with the rules that caused it.
+1. each face block's motion template gives its morphs eased ramps (motion.py);
+2. intermediate blocks link a block to the next one after a short gap, so the
+   face goes from one apex to the next without dropping to neutral;
+3. concurrent contributions to a morph combine under the morph's policy
+   (templates/combine.toml): the seed's weighted sum by default, max, or
+   priority; a negative net weight goes to the morph's antagonist; the result
+   is clamped to the morph's range. Every conflict resolved is reported.
 """
 from __future__ import annotations
 
@@ -13,11 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .curves import Contribution, Envelope, MorphCurve, Ramp
+from .curves import Contribution, Envelope, MorphCurve
 from .diagnostics import Diagnostic, warning
 from .library import Library
 from .morphset import MorphSet
-from .score import Block, Score
+from .motion import BlockMotion, block_motion, link
+from .score import Score
+
+DEFAULT_LINK_GAP = 0.4
 
 
 @dataclass(frozen=True)
@@ -25,53 +29,43 @@ class Timeline:
     """The scheduled animation: one curve per morph that moves."""
     duration: float
     curves: dict[str, MorphCurve]
+    motions: tuple[BlockMotion, ...] = ()
+    links: tuple[tuple[str, str], ...] = ()
     diagnostics: tuple[Diagnostic, ...] = ()
 
     def weights(self, t: float) -> dict[str, float]:
         return {m: float(c.value(t)[0]) for m, c in self.curves.items()}
 
 
-def block_envelope(block: Block, weight: float, library: Library) -> Envelope:
-    """Neutral -> apex -> neutral within the block, per its motion template."""
-    template = library.motions[block.motion.template]
-    share = float(template.get("max_share", 0.5)) * block.duration
-    onset = min(block.motion.onset if block.motion.onset is not None else float(template["onset"]), share)
-    offset = min(block.motion.offset if block.motion.offset is not None else float(template["offset"]), share)
-    ease = template.get("ease", "cubic")
-    start, end = _f32(block.start), _f32(block.end)
-    return Envelope((Ramp(start, _f32(block.start + onset), 0.0, weight, ease),
-                     Ramp(_f32(block.end - offset), end, weight, 0.0, ease)))
-
-
-def _f32(t: float) -> float:
-    """Times as the file stores them, so keys land exactly on ramp ends."""
-    return float(np.float32(t))
-
-
-def schedule(score: Score, library: Library, morphset: MorphSet) -> Timeline:
+def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float = DEFAULT_LINK_GAP) -> Timeline:
+    motions = [block_motion(b, library.motions[b.motion.template]) for b in score.face_blocks()]
+    links = link(motions, link_gap) if link_gap >= 0 else []
+    priorities = library.combine.get("priority", {})
     own: dict[str, list[Contribution]] = {}
-    for block in score.face_blocks():
-        for constraint in block.morphs:
-            if constraint.weight == 0:
-                continue
-            envelope = block_envelope(block, constraint.weight, library)
-            own.setdefault(constraint.morph, []).append(
-                Contribution(envelope, constraint.weight, block.rule, str(block.origin), block.label))
+    for motion in motions:
+        block = motion.block
+        for morph, ramps in motion.ramps.items():
+            own.setdefault(morph, []).append(Contribution(
+                Envelope(tuple(ramps)), motion.weights[morph], block.rule, str(block.origin), block.label,
+                priorities.get(block.rule, 0.0)))
+    policies = library.combine.get("morphs", {})
+    default = library.combine.get("default", "sum")
     curves: dict[str, MorphCurve] = {}
     for morph in morphset.morphs:
-        antagonist = morph.antagonist
         mine = tuple(own.get(morph.id, ()))
+        antagonist = morph.antagonist
         borrowed = tuple(own.get(antagonist, ())) if antagonist else ()
-        if antagonist:
-            borrowed = borrowed if any(c.weight < 0 for c in borrowed) else ()
+        if not any(c.weight < 0 for c in borrowed):
+            borrowed = ()
         if not mine and not borrowed:
             continue
-        curve = MorphCurve(morph.id, mine, antagonist, borrowed, morph.low, morph.high)
-        if not _moves(curve):
-            continue
-        curves[morph.id] = curve
-    diagnostics = [d for curve in curves.values() for d in clamp_warnings(curve)]
-    return Timeline(score.duration, curves, tuple(diagnostics))
+        curve = MorphCurve(morph.id, mine, antagonist, borrowed, morph.low, morph.high,
+                           policies.get(morph.id, default))
+        if _moves(curve):
+            curves[morph.id] = curve
+    diagnostics = [d for curve in curves.values() for d in clamp_warnings(curve) + override_warnings(curve)]
+    return Timeline(score.duration, curves, tuple(motions),
+                    tuple((a.block.label, b.block.label) for a, b in links), tuple(diagnostics))
 
 
 def _moves(curve: MorphCurve) -> bool:
@@ -80,31 +74,62 @@ def _moves(curve: MorphCurve) -> bool:
     return bool(np.any(np.abs(curve.value(t)) > 1e-9))
 
 
-def clamp_warnings(curve: MorphCurve) -> list[Diagnostic]:
-    """One warning per stretch of time where the sum leaves the morph's range."""
+def _stretches(mask: np.ndarray):
+    """(first, last) index pairs of the runs where mask is true."""
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
+    return list(zip(edges[::2], edges[1::2] - 1))
+
+
+def _samples(curve: MorphCurve) -> np.ndarray:
     knots = curve.knots()
-    t = np.linspace(knots[0], knots[-1], 2049)
+    return np.linspace(knots[0], knots[-1], 2049)
+
+
+def _names(contributions) -> str:
+    return ", ".join(f"{c.rule} ({c.origin})" for c in contributions) or "?"
+
+
+def clamp_warnings(curve: MorphCurve) -> list[Diagnostic]:
+    """One warning per stretch of time where the combination leaves the morph's range."""
+    t = _samples(curve)
     raw, _ = curve.raw(t)
     out = (raw > curve.high + 1e-9) | (raw < curve.low - 1e-9)
     found: list[Diagnostic] = []
-    i = 0
-    while i < len(t):
-        if not out[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < len(t) and out[j + 1]:
-            j += 1
-        stretch = slice(i, j + 1)
-        excess = np.where(raw[stretch] > curve.high, raw[stretch] - curve.high, curve.low - raw[stretch])
+    for i, j in _stretches(out):
+        excess = np.where(raw[i:j + 1] > curve.high, raw[i:j + 1] - curve.high, curve.low - raw[i:j + 1])
         worst = i + int(np.argmax(excess))
         at = float(t[worst])
         bound = curve.high if raw[worst] > curve.high else curve.low
         active = [c for c in curve.sources() if c.envelope.start <= at <= c.envelope.end]
-        names = ", ".join(f"{c.rule} ({c.origin})" for c in active) or "?"
         found.append(warning(
             "W201", f"morph {curve.morph} sums to {raw[worst]:.2f} at {at:.2f} s and is clamped to {bound:g} "
-            f"from {t[i]:.2f} s to {t[j]:.2f} s; rules: {names}",
-            hint="lower a weight, or give the morph another combination policy"))
-        i = j + 1
+            f"from {t[i]:.2f} s to {t[j]:.2f} s; rules: {_names(active)}",
+            hint="lower a weight, or give the morph another combination policy in templates/combine.toml"))
+    return found
+
+
+def override_warnings(curve: MorphCurve) -> list[Diagnostic]:
+    """Under max and priority, report where one rule's contribution set another's aside."""
+    if curve.policy == "sum" or len(curve.own) < 2:
+        return []
+    t = _samples(curve)
+    present = np.array([c.presence(t)[0] > 1e-6 for c in curve.own])
+    found: list[Diagnostic] = []
+    for i, c in enumerate(curve.own):
+        for k in range(i + 1, len(curve.own)):
+            d = curve.own[k]
+            if curve.policy == "priority" and c.priority == d.priority:
+                continue
+            for a, b in _stretches(present[i] & present[k]):
+                if curve.policy == "priority":
+                    winner, loser = (c, d) if c.priority > d.priority else (d, c)
+                    how = f"priority {winner.priority:g} over {loser.priority:g}"
+                else:
+                    values = np.array([c.envelope.eval(t[a:b + 1])[0], d.envelope.eval(t[a:b + 1])[0]])
+                    winner, loser = (c, d) if values[0].mean() >= values[1].mean() else (d, c)
+                    how = "the stronger contribution wins (max)"
+                found.append(warning(
+                    "W202", f"morph {curve.morph}: {winner.rule} ({winner.origin}) overrides {loser.rule} "
+                    f"({loser.origin}) from {t[a]:.2f} s to {t[b]:.2f} s; {how}",
+                    hint="policies and priorities are set in templates/combine.toml"))
     return found

@@ -79,11 +79,11 @@ def test_unknown_morph_suggests_morph_ids(tmp_path):
 
 def test_unknown_sign_is_a_warning_and_still_compiles(tmp_path):
     src = tmp_path / "sign.azee"
-    src.write_text("big-threatening(maison())\n")
+    src.write_text("big-threatening(frobnitz())\n")
     out = tmp_path / "sign.glb"
     done = run_cli("compile", str(src), "-o", str(out))
     assert done.returncode == 0, done.stderr
-    assert "warning[W101]: unknown sign maison" in done.stderr
+    assert "warning[W101]: unknown sign frobnitz" in done.stderr
     assert out.exists()
 
 

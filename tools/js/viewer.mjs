@@ -170,7 +170,8 @@ async function main() {
   const doc = args.single
     ? { renderer: out.renderer, ...out.results[0] }
     : { renderer: out.renderer, results: out.results };
-  process.stdout.write(JSON.stringify(doc, null, 2) + '\n');
+  // Wait for the pipe to take the whole document before exiting: exit() drops unflushed output.
+  await new Promise((resolve) => process.stdout.write(JSON.stringify(doc) + '\n', resolve));
   return failed.length ? 1 : 0;
 }
 

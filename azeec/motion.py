@@ -1,0 +1,184 @@
+"""Motion templates and intermediate blocks: the ramps each face block gives
+its morphs, and the transitions that link one block to the next.
+
+A template (templates/motion.toml) is data; its `kind` says how the block's
+morphs move between the onset (neutral -> apex) and the offset (apex ->
+neutral): they hold (`envelope`), peak once (`bell`), swing (`oscillate`) or
+take turns (`alternate`). Linking follows the intermediate-block algorithm
+(Sharma & Filhol, SCA '23): each block links to the earliest block starting
+after it ends; when the gap is short the face moves from the first apex to the
+second without passing through neutral.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .curves import EASES, Ramp
+from .score import Block
+
+KINDS = ("envelope", "bell", "oscillate", "alternate")
+
+
+def f32(t: float) -> float:
+    """Times as the file stores them, so keys land exactly on ramp ends."""
+    return float(np.float32(t))
+
+
+@dataclass
+class BlockMotion:
+    """A face block's ramps per morph, in time order, onset first."""
+    block: Block
+    ease: str
+    apex_start: float
+    apex_end: float
+    ramps: dict[str, list[Ramp]] = field(default_factory=dict)
+    weights: dict[str, float] = field(default_factory=dict)
+    linked_from: "BlockMotion | None" = None
+    linked_to: "BlockMotion | None" = None
+
+    @property
+    def start(self) -> float:
+        return f32(self.block.start)
+
+    @property
+    def end(self) -> float:
+        return f32(self.block.end)
+
+
+def check_template(name: str, template: dict) -> str | None:
+    """A problem with a motion template, in words, or None."""
+    kind = template.get("kind", "envelope")
+    if kind not in KINDS:
+        return f"motion template {name}: unknown kind {kind!r} (expected one of {', '.join(KINDS)})"
+    ease = template.get("ease", "cubic")
+    if ease not in EASES:
+        return f"motion template {name}: unknown ease {ease!r} (expected one of {', '.join(EASES)})"
+    numbers = {"onset": 0.25, "offset": 0.25, "max_share": 0.4, "period": 0.5, "depth": 0.4}
+    for key in numbers:
+        value = template.get(key, numbers[key])
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
+            return f"motion template {name}: {key} must be a non-negative number"
+    if not 0 < template.get("max_share", 0.4) <= 0.5:
+        return f"motion template {name}: max_share must be in (0, 0.5]"
+    if template.get("period", 0.5) <= 0 or not 0 <= template.get("depth", 0.4) <= 1:
+        return f"motion template {name}: period must be > 0 and depth in [0, 1]"
+    return None
+
+
+def block_motion(block: Block, template: dict) -> BlockMotion:
+    """The ramps of one face block under its motion template."""
+    kind = template.get("kind", "envelope")
+    ease = template.get("ease", "cubic")
+    start, end = f32(block.start), f32(block.end)
+    duration = end - start
+    share = float(template.get("max_share", 0.4)) * duration
+    onset = min(float(template.get("onset", 0.25)), share)
+    offset = min(float(template.get("offset", 0.25)), share)
+    if block.motion.onset is not None or block.motion.offset is not None:
+        # phases the rule asks for are kept, only scaled down if they overlap
+        onset = block.motion.onset if block.motion.onset is not None else onset
+        offset = block.motion.offset if block.motion.offset is not None else offset
+        if onset + offset > duration:
+            onset, offset = (duration * onset / (onset + offset), duration * offset / (onset + offset))
+    if kind == "bell":
+        onset = offset = 0.5 * duration
+    apex_start, apex_end = f32(start + onset), f32(end - offset)
+    motion = BlockMotion(block, ease, apex_start, apex_end)
+    weights: dict[str, float] = {}
+    for constraint in block.morphs:
+        weights[constraint.morph] = weights.get(constraint.morph, 0.0) + constraint.weight
+    motion.weights = {m: w for m, w in weights.items() if w != 0}
+    if kind == "alternate" and len(motion.weights) > 1:
+        _alternate(motion, template)
+        return motion
+    for morph, w in motion.weights.items():
+        ramps = [Ramp(start, apex_start, 0.0, w, ease)]
+        if kind == "oscillate":
+            ramps += _swing(apex_start, apex_end, w, float(template.get("period", 0.5)),
+                            float(template.get("depth", 0.4)), ease)
+        ramps.append(Ramp(apex_end, end, w, 0.0, ease))
+        motion.ramps[morph] = ramps
+    return motion
+
+
+def _swing(a: float, b: float, w: float, period: float, depth: float, ease: str) -> list[Ramp]:
+    """Whole cycles apex -> apex*(1-depth) -> apex filling the hold."""
+    cycles = int(math.floor((b - a) / period + 0.5))
+    if cycles < 1 or depth == 0:
+        return []
+    cycle = (b - a) / cycles
+    low = w * (1.0 - depth)
+    ramps = []
+    for i in range(cycles):
+        t0 = a + i * cycle
+        mid, t1 = f32(t0 + 0.5 * cycle), f32(t0 + cycle)
+        ramps += [Ramp(f32(t0), mid, w, low, ease), Ramp(mid, t1, low, w, ease)]
+    return ramps
+
+
+def _alternate(motion: BlockMotion, template: dict) -> None:
+    """The morphs take turns through the hold; each change is an eased cross-fade."""
+    morphs = list(motion.weights)
+    a, b = motion.apex_start, motion.apex_end
+    turns = max(len(morphs), int(math.floor((b - a) / float(template.get("period", 0.5)) + 0.5)))
+    turn = (b - a) / turns if b > a else 0.0
+    fade = min(float(template.get("onset", 0.15)), 0.5 * turn) if turn else 0.0
+    start, end, ease = motion.start, motion.end, motion.ease
+    active = [morphs[i % len(morphs)] for i in range(turns)]
+    for morph in morphs:
+        w = motion.weights[morph]
+        ramps: list[Ramp] = []
+        on = False
+        for i, who in enumerate(active):
+            boundary = a + i * turn
+            if who == morph and not on:
+                ramps.append(Ramp(start, a, 0.0, w, ease) if i == 0 else
+                             Ramp(f32(boundary - 0.5 * fade), f32(boundary + 0.5 * fade), 0.0, w, ease))
+                on = True
+            elif who != morph and on:
+                ramps.append(Ramp(f32(boundary - 0.5 * fade), f32(boundary + 0.5 * fade), w, 0.0, ease))
+                on = False
+        if on:
+            ramps.append(Ramp(b, end, w, 0.0, ease))
+        if ramps:
+            motion.ramps[morph] = ramps
+
+
+def link(motions: list[BlockMotion], max_gap: float) -> list[tuple[BlockMotion, BlockMotion]]:
+    """Intermediate blocks: join each block to the earliest one starting after it
+    ends, when the gap is at most `max_gap` seconds; returns the links made.
+    Several blocks ending together (the phases of one rule) may all lead into
+    the same next block."""
+    order = sorted(motions, key=lambda m: (m.start, m.end, m.block.label))
+    links = []
+    for first in order:
+        candidates = [m for m in order if m is not first
+                      and m.start >= first.end - 1e-9 and m.start - first.end <= max_gap + 1e-9]
+        if candidates:
+            links.append((first, min(candidates, key=lambda m: (m.start, m.end, m.block.label))))
+    for second in {id(b): b for _, b in links}.values():
+        _join([a for a, b in links if b is second], second)
+    return links
+
+
+def _join(firsts: list[BlockMotion], second: BlockMotion) -> None:
+    """Replace the firsts' offsets and second's onsets by eased transitions
+    ending at second's apex: their sum moves from one apex to the next without
+    dropping to neutral."""
+    t1 = second.apex_start
+    t0 = min(f.apex_end for f in firsts)
+    ease = second.ease
+    for first in firsts:
+        for ramps in first.ramps.values():
+            last = ramps[-1]
+            if last.t1 == first.end and last.v1 == 0.0 and last.t0 >= first.apex_end - 1e-9:
+                ramps[-1] = Ramp(first.apex_end, t1, last.v0, 0.0, ease)
+        first.linked_to = second
+    for ramps in second.ramps.values():
+        head = ramps[0]
+        if head.t0 == second.start and head.v0 == 0.0 and head.t1 <= t1 + 1e-9:
+            ramps[0] = Ramp(t0, t1, 0.0, head.v1, ease)
+    second.linked_from = firsts[0]

@@ -1,0 +1,57 @@
+"""Traceability: the score and every morph's keys as JSON, each traced to the
+rule and source position that produced it (`azeec compile --emit-score`)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from . import __version__
+
+
+def _r(x: float) -> float:
+    return round(float(x), 6)
+
+
+def score_json(result) -> str:
+    score, timeline, keys = result.score, result.timeline, result.keyframes
+    blocks = [{
+        "label": b.label, "kind": b.kind, "rule": b.rule, "start": _r(b.start), "end": _r(b.end),
+        "origin": str(b.origin), "defined_at": str(b.defined_at), "path": list(b.path),
+        "motion": b.motion.template,
+        "morphs": [{"morph": m.morph, "weight": m.weight, "written": m.written, "at": str(m.span)}
+                   for m in b.morphs],
+        **({"manual": list(b.manual)} if b.manual else {}),
+    } for b in score.blocks]
+    morphs = {}
+    for j, morph in enumerate(keys.morphs):
+        curve = timeline.curves[morph]
+        sources = curve.sources()
+        rows = []
+        for k, t in enumerate(keys.times):
+            t = float(t)
+            active = [i for i, c in enumerate(sources) if c.envelope.start <= t <= c.envelope.end]
+            row = {"t": _r(t), "value": _r(keys.values[k, j])}
+            if keys.interpolation == "CUBICSPLINE":
+                row["in"], row["out"] = _r(keys.in_tangents[k, j]), _r(keys.out_tangents[k, j])
+            row["from"] = active
+            rows.append(row)
+        morphs[morph] = {
+            "policy": curve.policy,
+            "sources": [{"rule": c.rule, "origin": c.origin, "block": c.block, "weight": c.weight,
+                         "start": _r(c.envelope.start), "end": _r(c.envelope.end),
+                         **({"via_antagonist": True} if c in curve.borrowed else {})} for c in sources],
+            "keys": rows,
+        }
+    doc = {
+        "generator": f"azeec {__version__}",
+        "source": result.module.file,
+        "duration": _r(score.duration),
+        "interpolation": keys.interpolation,
+        "blocks": blocks,
+        "links": [list(pair) for pair in timeline.links],
+        "morphs": morphs,
+        "diagnostics": [{"code": d.code, "severity": d.severity.value, "message": d.message,
+                         "at": str(d.span) if d.span else None} for d in result.diagnostics],
+    }
+    return json.dumps(doc, indent=1, ensure_ascii=False, allow_nan=False) + "\n"

@@ -1,0 +1,312 @@
+"""Scheduling: motion templates, intermediate blocks, combination policies,
+and the agreement between the scheduler's curves and what a viewer plays."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import jsbridge
+from azeec.compiler import Options, compile_source
+
+# Two face blocks on AU12: B starts GAP seconds after A ends.
+TWO_BLOCKS = "sync('A, key(1, cstr(morph('AU12, .6))), 'B, key(1, cstr(morph('AU12, .6))), 'start, 'A:end:{gap})"
+
+RULES = """
+# lifts the brows, with priority in the tests
+brows-up
+azop
+ 'sig
+ 'nodefault
+ sync
+  'SIG
+  ^sig
+  'FACE
+  key
+   1
+   cstr
+    morph
+     'AU2
+     .7
+  'start/end
+  'SIG:start:-.25
+  'SIG:end:0
+
+# lowers... no: also lifts the brows, a little
+brows-little
+azop
+ 'sig
+ 'nodefault
+ sync
+  'SIG
+  ^sig
+  'FACE
+  key
+   1
+   cstr
+    morph
+     'AU2
+     .3
+  'start/end
+  'SIG:start:-.5
+  'SIG:end:.5
+"""
+
+
+def compiled(source: str, **options):
+    return compile_source(source, "u.azee", Options(**options), export=False)
+
+
+def weights_at(result, morph: str, times) -> np.ndarray:
+    return result.timeline.curves[morph].value(np.asarray(times, dtype=float))
+
+
+@pytest.fixture
+def user_rules(tmp_path):
+    path = tmp_path / "mine.azee"
+    path.write_text(RULES)
+    return path
+
+
+def combine_file(tmp_path, text: str):
+    path = tmp_path / "combine.toml"
+    path.write_text(text)
+    return path
+
+
+# -- timing arithmetic -------------------------------------------------------
+
+def test_default_envelope_onset_hold_offset():
+    result = compiled(TWO_BLOCKS.format(gap=2.0), rest=0.5)
+    a, b = result.score.face_blocks()
+    assert (a.start, a.end) == (0.5, 1.5) and (b.start, b.end) == (3.5, 4.5)
+    w = weights_at(result, "AU12", [a.start, a.start + 0.125, a.start + 0.25, 1.0, a.end - 0.25, a.end])
+    assert w == pytest.approx([0.0, 0.3, 0.6, 0.6, 0.6, 0.0], abs=1e-9)
+
+
+def test_onset_takes_at_most_its_share_of_a_short_block():
+    result = compiled("sync('A, key(.5, cstr(morph('AU12, .6))))", rest=0.5)
+    (a,) = result.score.face_blocks()
+    # 40 % of 0.5 s = 0.2 s < the template's 0.25 s
+    assert weights_at(result, "AU12", [a.start + 0.2])[0] == pytest.approx(0.6)
+    assert weights_at(result, "AU12", [a.start + 0.1])[0] == pytest.approx(0.3)
+
+
+def test_key_options_override_the_template():
+    result = compiled("sync('A, key(2, 'onset, .5, 'offset, 1, cstr(morph('AU12, .6))))", rest=0.5)
+    t0 = 0.5
+    w = weights_at(result, "AU12", [t0 + 0.25, t0 + 0.5, t0 + 1.0, t0 + 1.5, t0 + 2.0])
+    assert w == pytest.approx([0.3, 0.6, 0.6, 0.3, 0.0], abs=1e-9)
+
+
+def test_short_gap_is_bridged_apex_to_apex():
+    result = compiled(TWO_BLOCKS.format(gap=0.3), rest=0.5)
+    a, b = result.score.face_blocks()
+    assert result.timeline.links == (("A", "B"),)
+    t = np.linspace(a.start + 0.25, b.end - 0.25, 200)
+    assert weights_at(result, "AU12", t) == pytest.approx(0.6, abs=1e-9)   # same apex: it just holds
+
+
+def test_linked_transition_is_eased_between_different_apexes():
+    source = ("sync('A, key(1, cstr(morph('AU12, .2))), "
+              "'B, key(1, cstr(morph('AU12, .8))), 'start, 'A:end:.2)")
+    result = compiled(source, rest=0.5)
+    a, b = result.score.face_blocks()
+    t0, t1 = a.end - 0.25, b.start + 0.25          # A's apex end -> B's apex start
+    w = weights_at(result, "AU12", [t0, 0.5 * (t0 + t1), t1])
+    assert w == pytest.approx([0.2, 0.5, 0.8], abs=1e-6)
+    span = np.linspace(t0, t1, 101)
+    assert np.all(np.diff(weights_at(result, "AU12", span)) >= -1e-12)   # no dip to neutral
+    quarter = weights_at(result, "AU12", [t0 + 0.25 * (t1 - t0)])[0]
+    assert quarter == pytest.approx(0.2 + 0.6 * 0.15625, abs=1e-6)       # smoothstep, not linear
+
+
+def test_long_gap_relaxes_to_neutral():
+    result = compiled(TWO_BLOCKS.format(gap=0.6), rest=0.5)
+    a, b = result.score.face_blocks()
+    assert result.timeline.links == ()
+    assert weights_at(result, "AU12", [0.5 * (a.end + b.start)])[0] == 0.0
+
+
+def test_gap_threshold_is_configurable():
+    assert compiled(TWO_BLOCKS.format(gap=0.6), link_gap=0.7).timeline.links == (("A", "B"),)
+    assert compiled(TWO_BLOCKS.format(gap=0.3), link_gap=0.2).timeline.links == ()
+
+
+# -- motion templates --------------------------------------------------------
+
+def test_sine_ease_follows_the_cosine():
+    result = compiled("sync('A, key(2, 'motion, 'sine, cstr(morph('AU12, 1))))", rest=0.5)
+    quarter = weights_at(result, "AU12", [0.5 + 0.25 / 4])[0]
+    assert quarter == pytest.approx(0.5 - 0.5 * math.cos(math.pi / 4), abs=1e-9)
+
+
+def test_bell_peaks_at_the_middle_without_hold():
+    result = compiled("sync('A, key(2, 'motion, 'bell, cstr(morph('AU12, .8))))", rest=0.5)
+    t = np.linspace(0.5, 2.5, 401)
+    w = weights_at(result, "AU12", t)
+    assert t[np.argmax(w)] == pytest.approx(1.5, abs=0.01)
+    assert w.max() == pytest.approx(0.8)
+    assert np.sum(w > 0.8 - 1e-6) <= 3
+
+
+def test_oscillate_swings_during_the_hold():
+    result = compiled("sync('A, key(3, 'motion, 'oscillate, cstr(morph('AU34, .8))))", rest=0.5)
+    t = np.linspace(0.5 + 0.4, 3.5 - 0.4, 500)
+    w = weights_at(result, "AU34", t)
+    assert w.max() == pytest.approx(0.8, abs=1e-3) and w.min() == pytest.approx(0.8 * 0.6, abs=1e-3)
+    turning = np.sum(np.diff(np.sign(np.diff(w))) != 0)
+    assert turning >= 6
+
+
+def test_alternate_takes_turns():
+    result = compiled("sync('A, key(3, 'motion, 'alternate, cstr(morph('AU43_L, 1), morph('AU43_R, 1))))",
+                      rest=0.5)
+    t = np.linspace(0.5, 3.5, 600)
+    left, right = weights_at(result, "AU43_L", t), weights_at(result, "AU43_R", t)
+    assert np.all(left + right <= 1 + 1e-9)
+    switches = np.sum(np.diff((left > right).astype(int)) != 0)
+    assert switches >= 3
+    assert left.max() == pytest.approx(1.0) and right.max() == pytest.approx(1.0)
+
+
+# -- combination policies ----------------------------------------------------
+
+def test_sum_and_clamp_is_the_default(user_rules):
+    result = compiled("brows-up(brows-little(hot()))", rules=(user_rules,))
+    (sign,) = result.score.sign_blocks()
+    mid = 0.5 * (sign.start + sign.end)
+    assert weights_at(result, "AU2", [mid])[0] == pytest.approx(1.0)      # .7 + .3, exactly full
+    assert not [d for d in result.diagnostics if d.code == "W201"]
+
+
+def test_sum_that_exceeds_one_is_clamped_with_a_warning(user_rules):
+    result = compiled("brows-up(brows-up(hot()))", rules=(user_rules,))
+    (sign,) = result.score.sign_blocks()
+    assert weights_at(result, "AU2", [0.5 * (sign.start + sign.end)])[0] == 1.0
+    (clamp,) = [d for d in result.diagnostics if d.code == "W201"]
+    assert "AU2 sums to 1.40" in clamp.message and clamp.message.count("brows-up (u.azee:1:") == 2
+
+
+def test_max_policy(user_rules, tmp_path):
+    policy = combine_file(tmp_path, 'default = "sum"\n[group.brows]\npolicy = "max"\nmorphs = ["AU2"]\n')
+    result = compiled("brows-little(brows-up(hot()))", rules=(user_rules,), combine=policy)
+    (sign,) = result.score.sign_blocks()
+    mid = 0.5 * (sign.start + sign.end)
+    assert weights_at(result, "AU2", [mid])[0] == pytest.approx(0.7)
+    faces = {b.rule: b for b in result.score.face_blocks()}
+    early = faces["brows-little"].start + 0.25      # only the little one has risen
+    assert weights_at(result, "AU2", [early])[0] == pytest.approx(0.3)
+    overrides = [d for d in result.diagnostics if d.code == "W202"]
+    assert overrides and "brows-up" in overrides[0].message and "brows-little" in overrides[0].message
+    assert not [d for d in result.diagnostics if d.code == "W201"]
+
+
+def test_priority_policy_masks_the_lower_rule(user_rules, tmp_path):
+    policy = combine_file(tmp_path, 'default = "priority"\n[priority]\nbrows-up = 2\n')
+    result = compiled("brows-little(brows-up(hot()))", rules=(user_rules,), combine=policy)
+    faces = {b.rule: b for b in result.score.face_blocks()}
+    up = faces["brows-up"]
+    mid = 0.5 * (up.start + up.end)
+    assert weights_at(result, "AU2", [mid])[0] == pytest.approx(0.7)          # the higher rule alone
+    assert weights_at(result, "AU2", [faces["brows-little"].start + 0.25])[0] == pytest.approx(0.3)
+    halfway = up.start + 0.125                                                  # higher rule half in
+    assert weights_at(result, "AU2", [halfway])[0] == pytest.approx(0.7 * 0.5 + 0.3 * 0.5, abs=1e-6)
+    overrides = [d for d in result.diagnostics if d.code == "W202"]
+    assert overrides and "priority 2 over 0" in overrides[0].message
+
+
+def test_bad_combine_file_is_a_diagnostic(tmp_path):
+    from azeec.diagnostics import CompileError
+    policy = combine_file(tmp_path, 'default = "average"\n')
+    with pytest.raises(CompileError) as caught:
+        compiled("no-worries(hot())", combine=policy)
+    assert caught.value.diagnostics[0].code == "E404"
+
+
+# -- the file matches the curves -------------------------------------------
+
+SOURCE = "big-threatening(hot())\nwith-worry(takes-a-while(hot()))\n"
+
+
+def test_cubicspline_file_matches_the_curves_in_three_js(tmp_path):
+    from azeec.cli import main
+    src = tmp_path / "u.azee"
+    src.write_text(SOURCE)
+    out = tmp_path / "u.glb"
+    assert main(["compile", str(src), "-o", str(out)]) == 0
+    jsbridge.assert_valid(out)
+    result = compile_source(SOURCE, str(src), export=False)
+    times = list(np.round(np.linspace(0.01, result.score.duration - 0.01, 60), 4))
+    seen = jsbridge.viewer_samples(out, times)
+    worst = 0.0
+    for sample in seen["samples"]:
+        expected = result.timeline.weights(sample["time"])
+        for mesh in sample["meshes"]:
+            for name, value in mesh["influences"].items():
+                worst = max(worst, abs(value - expected.get(name, 0.0)))
+    assert worst < 1e-3
+
+
+def test_linear_file_matches_the_curves_at_its_samples_in_three_js(tmp_path):
+    from azeec.cli import main
+    src = tmp_path / "u.azee"
+    src.write_text(SOURCE)
+    out = tmp_path / "u.glb"
+    assert main(["compile", str(src), "-o", str(out), "--sample", "30"]) == 0
+    jsbridge.assert_valid(out)
+    result = compile_source(SOURCE, str(src), Options(sample_fps=30), export=False)
+    frames = [k / 30 for k in range(int(result.score.duration * 30))]
+    seen = jsbridge.viewer_samples(out, frames[1:-1:3])
+    worst = 0.0
+    for sample in seen["samples"]:
+        expected = result.timeline.weights(sample["time"])
+        for mesh in sample["meshes"]:
+            for name, value in mesh["influences"].items():
+                worst = max(worst, abs(value - expected.get(name, 0.0)))
+    assert worst < 1e-3
+
+
+def test_flat_stretches_carry_no_keys():
+    cubic = compiled(TWO_BLOCKS.format(gap=2.0), rest=3.0).keyframes
+    # two blocks of 4 knots each, plus the two ends of the animation
+    assert cubic.count == 10
+    linear = compiled(TWO_BLOCKS.format(gap=2.0), rest=3.0, sample_fps=30).keyframes
+    steps = np.diff(linear.times)
+    assert linear.count < 0.5 * (linear.times[-1] * 30)
+    assert steps.max() > 1.5      # the long rests and holds are single segments
+
+
+# -- traceability and plot ---------------------------------------------------
+
+def test_emit_score_traces_every_key_to_its_rule(tmp_path):
+    from azeec.cli import main
+    src = tmp_path / "u.azee"
+    src.write_text("no-worries(hot())\n")
+    score = tmp_path / "score.json"
+    assert main(["compile", str(src), "-o", str(tmp_path / "u.glb"), "--emit-score", str(score)]) == 0
+    doc = json.loads(score.read_text())
+    (mouth,) = [b for b in doc["blocks"] if b["kind"] == "face"]
+    assert mouth["rule"] == "no-worries" and mouth["origin"] == f"{src}:1:1"
+    assert mouth["defined_at"].startswith("templates/no-worries.azee:")
+    assert {m["written"] for m in mouth["morphs"]} >= {"smile", "jawdrop"}
+    au15 = doc["morphs"]["AU15"]
+    rules = {s["rule"] for s in au15["sources"]}
+    assert rules == {"no-worries"} and any(s.get("via_antagonist") for s in au15["sources"])
+    apex = [k for k in au15["keys"] if k["value"] == pytest.approx(0.7)]
+    assert apex and all(k["from"] for k in apex)
+    assert json.loads(score.read_text()) == doc
+
+
+def test_plot_draws_a_png(tmp_path):
+    pytest.importorskip("matplotlib")
+    from conftest import run_cli
+    src = tmp_path / "u.azee"
+    src.write_text("big-threatening(hot())\n")
+    out = tmp_path / "curves.png"
+    done = run_cli("plot", str(src), "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
