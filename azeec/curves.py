@@ -202,28 +202,37 @@ class MorphCurve:
     def knots(self) -> list[float]:
         return sorted({k for c in self.own + self.borrowed for k in c.envelope.knots()})
 
-    def kinks(self, a: float, b: float, samples: int = 32) -> list[float]:
-        """Times in (a, b) where the curve bends: a sum crossing zero or a bound,
-        or (max, priority) one contribution overtaking another."""
-        t = np.linspace(a, b, samples + 1)
-        found: list[float] = []
-        probes = [lambda x: self.raw(x)[0] - self.high, lambda x: self.raw(x)[0] - self.low]
+    def kinks(self, knots: list[float], samples: int = 32) -> list[float]:
+        """Times between knots where the curve bends: a sum crossing zero or a
+        bound, or (max, priority) one contribution overtaking another."""
+        if len(knots) < 2:
+            return []
+        grid = np.linspace(knots[:-1], knots[1:], samples + 1, axis=1)   # (intervals, samples + 1)
+        t = grid.reshape(-1)
+        probes = []
+        raw = self.raw(t)[0]
+        if raw.max() > self.high:
+            probes.append((lambda x: self.raw(x)[0] - self.high, raw - self.high))
+        if raw.min() < self.low:
+            probes.append((lambda x: self.raw(x)[0] - self.low, raw - self.low))
         if self.antagonist is not None:
-            probes.append(lambda x: self.net(self.own, x)[0])
-            if self.borrowed:
-                probes.append(lambda x: self.net(self.borrowed, x)[0])
+            for pool in (self.own, self.borrowed):
+                if pool:
+                    f = (lambda x, pool=pool: self.net(pool, x)[0])
+                    probes.append((f, None))
         if self.policy != "sum":
             pool = self.own + self.borrowed
             for i, c in enumerate(pool):
                 for d in pool[i + 1:]:
                     if self.policy == "max":
-                        probes.append(lambda x, c=c, d=d: c.envelope.eval(x)[0] - d.envelope.eval(x)[0])
+                        probes.append((lambda x, c=c, d=d: c.envelope.eval(x)[0] - d.envelope.eval(x)[0], None))
                     elif c.priority == d.priority:
-                        probes.append(lambda x, c=c, d=d: c.presence(x)[0] - d.presence(x)[0])
-        for probe in probes:
-            y = probe(t)
-            for i in np.nonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)[0]:
-                found.append(_bisect(probe, t[i], t[i + 1]))
+                        probes.append((lambda x, c=c, d=d: c.presence(x)[0] - d.presence(x)[0], None))
+        found: list[float] = []
+        for probe, y in probes:
+            y = (probe(t) if y is None else y).reshape(grid.shape)
+            rows, cols = np.nonzero(np.sign(y[:, :-1]) * np.sign(y[:, 1:]) < 0)
+            found += [_bisect(probe, grid[r, c], grid[r, c + 1]) for r, c in zip(rows, cols)]
         return sorted(found)
 
     def sources(self) -> tuple[Contribution, ...]:

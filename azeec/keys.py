@@ -52,9 +52,7 @@ def _fit(curve: MorphCurve, a: float, b: float, tolerance: float, depth: int = 0
 
 def curve_key_times(curve: MorphCurve, tolerance: float = TOLERANCE) -> list[float]:
     knots = curve.knots()
-    points = set(knots)
-    for a, b in zip(knots, knots[1:]):
-        points.update(curve.kinks(a, b))
+    points = set(knots) | set(curve.kinks(knots))
     edges = sorted({_f32(t) for t in points})
     times = {edges[0]}
     for a, b in zip(edges, edges[1:]):

@@ -59,20 +59,42 @@ class Library:
 
 def load_library(extra_lexicons: list[Path] = (), extra_rules: list[Path] = ()) -> Library:
     """The built-in templates, then the user's files on top."""
-    lib = Library()
-    for resource in data_files("templates", ".azee"):
-        _add_rules(lib, resource.read_text("utf-8"), f"templates/{resource.name}")
+    lib = builtin_library()
     for path in extra_rules:
         _add_rules(lib, _read(path), str(path))
-    lexicon = data("templates").joinpath("lexicon.toml")
-    _add_signs(lib, lexicon.read_text("utf-8"), "templates/lexicon.toml")
     for path in extra_lexicons:
         _add_signs(lib, _read(path), str(path))
-    motion = data("templates").joinpath("motion.toml")
-    _add_motions(lib, motion.read_text("utf-8"), "templates/motion.toml")
-    combine = data("templates").joinpath("combine.toml")
-    set_combine(lib, combine.read_text("utf-8"), "templates/combine.toml")
+    if extra_rules:
+        check_cycles(lib)
+    return lib
+
+
+def _builtin_texts() -> dict[str, str]:
+    texts = {f"templates/{r.name}": r.read_text("utf-8") for r in data_files("templates", ".azee")}
+    for name in ("lexicon.toml", "motion.toml", "combine.toml"):
+        texts[f"templates/{name}"] = data("templates").joinpath(name).read_text("utf-8")
+    return texts
+
+
+def builtin_library() -> Library:
+    """The templates shipped with azeec, parsed once and then read from a cache
+    keyed by their exact text, so a compile does not re-parse them every run."""
+    from . import cache
+
+    texts = _builtin_texts()
+    key = cache.key("library", *(f"{name}\0{text}" for name, text in sorted(texts.items())))
+    lib = cache.load(key)
+    if isinstance(lib, Library):
+        return lib
+    lib = Library()
+    for name, text in texts.items():
+        if name.endswith(".azee"):
+            _add_rules(lib, text, name)
+    _add_signs(lib, texts["templates/lexicon.toml"], "templates/lexicon.toml")
+    _add_motions(lib, texts["templates/motion.toml"], "templates/motion.toml")
+    set_combine(lib, texts["templates/combine.toml"], "templates/combine.toml")
     check_cycles(lib)
+    cache.store(key, lib)
     return lib
 
 
