@@ -105,6 +105,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("azeec: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:   # `azeec rules | head`: the reader left, nothing is wrong
+        sys.stderr.close()
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except Exception as exc:  # a bug: say so plainly, never dump a traceback on a user
         if os.environ.get("AZEEC_DEBUG"):
             raise
