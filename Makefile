@@ -38,5 +38,18 @@ avatar-sheet: setup
 	$(PY) -m pip install -q -e '.[render]'
 	$(PY) -m tools.avatar.sheet
 
+# Every example utterance, compiled: out/examples/*.glb
+examples: setup
+	@mkdir -p $(OUT)/examples
+	@for f in examples/*.azee; do \
+	  $(AZEEC) compile -q $$f -o $(OUT)/examples/$$(basename $$f .azee).glb || exit 1; \
+	done
+	@echo "compiled $$(ls examples/*.azee | wc -l) examples into $(OUT)/examples"
+
+# Each facial rule's apex on the built-in avatar (the seed's Table 1.4): out/sheet/*.png
+sheet: setup
+	$(PY) -m pip install -q -e '.[render]'
+	$(PY) tools/sheet.py --out $(OUT)/sheet
+
 clean:
 	rm -rf $(OUT) .pytest_cache

@@ -97,11 +97,17 @@ def block_motion(block: Block, template: dict) -> BlockMotion:
     for morph, w in motion.weights.items():
         ramps = [Ramp(start, apex_start, 0.0, w, ease)]
         if kind == "oscillate":
-            ramps += _swing(apex_start, apex_end, w, float(template.get("period", 0.5)),
-                            float(template.get("depth", 0.4)), ease)
+            ramps += _swing(apex_start, apex_end, w, _option(block, template, "period", 0.5),
+                            _option(block, template, "depth", 0.4), ease)
         ramps.append(Ramp(apex_end, end, w, 0.0, ease))
         motion.ramps[morph] = ramps
     return motion
+
+
+def _option(block: Block, template: dict, name: str, default: float) -> float:
+    """A key option ('period, 'depth) where the rule gives one, else the template's."""
+    value = getattr(block.motion, name)
+    return float(value if value is not None else template.get(name, default))
 
 
 def _swing(a: float, b: float, w: float, period: float, depth: float, ease: str) -> list[Ramp]:
@@ -123,7 +129,7 @@ def _alternate(motion: BlockMotion, template: dict) -> None:
     """The morphs take turns through the hold; each change is an eased cross-fade."""
     morphs = list(motion.weights)
     a, b = motion.apex_start, motion.apex_end
-    turns = max(len(morphs), int(math.floor((b - a) / float(template.get("period", 0.5)) + 0.5)))
+    turns = max(len(morphs), int(math.floor((b - a) / _option(motion.block, template, "period", 0.5) + 0.5)))
     turn = (b - a) / turns if b > a else 0.0
     fade = min(float(template.get("onset", 0.15)), 0.5 * turn) if turn else 0.0
     start, end, ease = motion.start, motion.end, motion.ease
@@ -152,7 +158,7 @@ def link(motions: list[BlockMotion], max_gap: float) -> list[tuple[BlockMotion, 
     ends, when the gap is at most `max_gap` seconds; returns the links made.
     Several blocks ending together (the phases of one rule) may all lead into
     the same next block."""
-    order = sorted(motions, key=lambda m: (m.start, m.end, m.block.label))
+    order = sorted((m for m in motions if m.ramps), key=lambda m: (m.start, m.end, m.block.label))
     links = []
     for first in order:
         candidates = [m for m in order if m is not first

@@ -16,7 +16,7 @@ from lark.indenter import DedentError, Indenter
 from . import syntax as ast
 from .diagnostics import CompileError, Span, error
 
-NATIVE_OPERATORS = ("azop", "sync", "key", "cstr", "morph")
+NATIVE_OPERATORS = ("azop", "sync", "key", "cstr", "morph", "nothing")
 
 FRIENDLY_TERMINALS = {
     "LPAR": '"("', "RPAR": '")"', "COMMA": '","', "COLON": '":"',

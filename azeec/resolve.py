@@ -20,7 +20,7 @@ MANUAL_OPERATORS = frozenset({"place", "orient", "transpath", "look-at", "lookat
                               "vtranslate", "along", "hold", "keep"})
 # Signing-space points known to AZee (^Rssp is the right signing space).
 SPACE_POINTS = frozenset({"Rssp", "Lssp", "Cssp", "Sssp"})
-KEY_OPTIONS = ("motion", "onset", "offset")
+KEY_OPTIONS = ("motion", "onset", "offset", "period", "depth")
 
 
 @dataclass(frozen=True)
@@ -295,28 +295,40 @@ class Resolver:
             raise CompileError(error("E114", f"unknown motion template '{template.name}", template.span,
                                      hint=did_you_mean(template.name, self.lib.motions, quote="'")))
         phases = {}
-        for name in ("onset", "offset"):
+        for name in ("onset", "offset", "period", "depth"):
             if name in options:
                 value = options[name]
-                if not isinstance(value, float) or value < 0:
-                    raise CompileError(error("E109", f"'{name} takes a number of seconds", expr.span))
+                if not isinstance(value, float) or value < 0 or (name == "depth" and value > 1) \
+                        or (name == "period" and value == 0):
+                    what = "a fraction in [0, 1]" if name == "depth" else "a number of seconds"
+                    raise CompileError(error("E109", f"'{name} takes {what}", expr.span))
                 phases[name] = value
         return Motion(template.name, **phases)
 
     def _native_sync(self, expr: ast.Apply, env, ctx) -> Fragment:
         """`sync 'A a 'B b ['start/end 'A:start:-.25 'A:end:0] ...` on one timeline."""
         parts = self._sync_parts(expr)
+        if not parts:
+            raise CompileError(error("E109", "sync needs at least one named block", expr.span))
         placed: dict[str, Fragment] = {}
+        previous: Fragment | None = None
+        extents: list[Fragment] = []
         blocks: list[Block] = []
         for label, value_expr, label_span, timing in parts:
             fragment = self._expect_score(self.evaluate(value_expr, env, ctx), value_expr, f"block {label}")
+            if not fragment.blocks:
+                # an empty score (`nothing`) takes no time: boundaries that name it
+                # mean the block before it
+                placed[label] = previous if previous is not None else EMPTY
+                continue
             fragment = self._place(fragment, timing, placed, label)
-            placed[label] = fragment
+            placed[label] = previous = fragment
+            extents.append(fragment)
             blocks += [replace(b, label=f"{b.label}.{label}" if b.label else label) for b in fragment.blocks]
-        if not placed:
-            raise CompileError(error("E109", "sync needs at least one named block", expr.span))
-        start = min(f.start for f in placed.values())
-        end = max(f.end for f in placed.values())
+        if not extents:
+            return EMPTY
+        start = min(f.start for f in extents)
+        end = max(f.end for f in extents)
         return Fragment(tuple(blocks), start, end)
 
     def _sync_parts(self, expr: ast.Apply):
@@ -386,6 +398,12 @@ class Resolver:
         anchor = placed[label].start if edge == "start" else placed[label].end
         return anchor + offset
 
+    def _native_nothing(self, expr: ast.Apply, env, ctx) -> Fragment:
+        """The empty score: a default for optional score parameters."""
+        if expr.args:
+            raise CompileError(error("E104", "nothing takes no arguments", expr.args[0].span))
+        return EMPTY
+
     def _native_azop(self, expr: ast.Apply, env, ctx):
         raise CompileError(error("E115", "azop defines a rule and may only open a definition in a template file",
                                  expr.span))
@@ -400,7 +418,8 @@ class Resolver:
         raise CompileError(error("E105", f"{what} must be a score (a sign or a rule), found {found}", expr.span))
 
 
-NATIVES = frozenset({"morph", "cstr", "key", "sync", "azop"})
+NATIVES = frozenset({"morph", "cstr", "key", "sync", "azop", "nothing"})
+EMPTY = Fragment((), 0.0, 0.0)
 
 
 def resolve(module: ast.Module, library: Library, morphset: MorphSet, user_files: set[str] | None = None,

@@ -25,6 +25,8 @@ class Motion:
     template: str = "default"
     onset: float | None = None
     offset: float | None = None
+    period: float | None = None
+    depth: float | None = None
 
 
 @dataclass(frozen=True)
