@@ -8,6 +8,7 @@ range. Everything evaluates on numpy arrays, value and slope (per second).
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -34,6 +35,7 @@ def _quintic(s):
 
 # Each ease maps s in [0, 1] to [0, 1] with f(0) = 0, f(1) = 1; (value, slope).
 EASES = {"linear": _linear, "cubic": _cubic, "sine": _sine, "quintic": _quintic}
+EASE_CODES = {name: i for i, name in enumerate(EASES)}
 # Eases that a cubic Hermite segment reproduces exactly.
 CUBIC_EXACT = frozenset({"linear", "cubic"})
 
@@ -57,21 +59,33 @@ class Ramp:
 
 @dataclass(frozen=True)
 class Envelope:
-    """Ramps in time order; the value holds between and around them."""
+    """Ramps in time order; the value holds between them, and is neutral (0)
+    before the first and after the last (every motion starts and ends there)."""
     ramps: tuple[Ramp, ...]
 
-    def eval(self, t: np.ndarray, side: float = 1.0):
-        """Value and one-sided slope (side +1: right, -1: left) at times t."""
-        t = np.asarray(t, dtype=float)
-        probe = t + side * EPS
-        value = np.full_like(t, self.ramps[0].v0)
-        slope = np.zeros_like(t)
+    def eval_slice(self, t: np.ndarray, side: float = 1.0):
+        """(lo, hi, value, slope) over the sorted times t[lo:hi] the envelope
+        can touch; outside that slice both are zero."""
+        lo = int(np.searchsorted(t, self.start - 2 * EPS, "left"))
+        hi = int(np.searchsorted(t, self.end + 2 * EPS, "right"))
+        part = t[lo:hi]
+        probe = part + side * EPS
+        value = np.zeros_like(part)
+        slope = np.zeros_like(part)
         for ramp in self.ramps:
             after = probe >= ramp.t0
             inside = after & (probe < ramp.t1)
-            v, s = ramp.eval(t)
+            v, s = ramp.eval(part)
             value = np.where(after, v, value)
             slope = np.where(inside, s, np.where(after, 0.0, slope))
+        return lo, hi, value, slope
+
+    def eval(self, t: np.ndarray, side: float = 1.0):
+        """Value and one-sided slope (side +1: right, -1: left) at sorted times t."""
+        t = np.asarray(t, dtype=float)
+        value, slope = np.zeros_like(t), np.zeros_like(t)
+        lo, hi, v, s = self.eval_slice(t, side)
+        value[lo:hi], slope[lo:hi] = v, s
         return value, slope
 
     def knots(self) -> list[float]:
@@ -96,18 +110,26 @@ class Contribution:
     block: str
     priority: float = 0.0
 
-    def presence(self, t: np.ndarray, side: float = 1.0):
+    def presence_slice(self, t: np.ndarray, side: float = 1.0):
         """How far the envelope is in, 0..1 (its value over its apex weight)."""
-        v, s = self.envelope.eval(t, side)
+        lo, hi, v, s = self.envelope.eval_slice(t, side)
         w = abs(self.weight) or 1.0
-        return np.clip(np.abs(v) / w, 0.0, 1.0), np.sign(v) * s / w
+        return lo, hi, np.clip(np.abs(v) / w, 0.0, 1.0), np.sign(v) * s / w
+
+    def presence(self, t: np.ndarray, side: float = 1.0):
+        t = np.asarray(t, dtype=float)
+        p, ps = np.zeros_like(t), np.zeros_like(t)
+        lo, hi, a, b = self.presence_slice(t, side)
+        p[lo:hi], ps[lo:hi] = a, b
+        return p, ps
 
 
 POLICIES = ("sum", "max", "priority")
 
 
 def combine(contributions, t: np.ndarray, side: float, policy: str = "sum"):
-    """Value and slope of several contributions to one morph under a policy.
+    """Value and slope of several contributions to one morph under a policy,
+    at sorted times t.
 
     sum: the seed's weighted sum. max: the strongest positive contribution.
     priority: each priority level masks the levels below it by one minus its
@@ -120,20 +142,19 @@ def combine(contributions, t: np.ndarray, side: float, policy: str = "sum"):
         return value, slope
     if policy == "sum":
         for c in contributions:
-            v, s = c.envelope.eval(t, side)
-            value += v
-            slope += s
+            lo, hi, v, s = c.envelope.eval_slice(t, side)
+            value[lo:hi] += v
+            slope[lo:hi] += s
         return value, slope
     if policy == "max":
-        probe = t + side * EPS
-        best_probe = np.zeros_like(t)
+        best = np.zeros_like(t)   # the winners' values just beside t, on the chosen side
         for c in contributions:
-            v, s = c.envelope.eval(t, side)
-            pv, _ = c.envelope.eval(probe, side)
-            better = pv > best_probe
-            value = np.where(better, v, value)
-            slope = np.where(better, s, slope)
-            best_probe = np.where(better, pv, best_probe)
+            lo, hi, v, s = c.envelope.eval_slice(t, side)
+            pv = c.envelope.eval(t[lo:hi] + side * EPS, side)[0]
+            better = pv > best[lo:hi]
+            value[lo:hi] = np.where(better, v, value[lo:hi])
+            slope[lo:hi] = np.where(better, s, slope[lo:hi])
+            best[lo:hi] = np.where(better, pv, best[lo:hi])
         return value, slope
     if policy == "priority":
         mask = np.ones_like(t)
@@ -145,17 +166,113 @@ def combine(contributions, t: np.ndarray, side: float, policy: str = "sum"):
             slope += mask * ls + mask_slope * lv
             presence = np.zeros_like(t)
             presence_slope = np.zeros_like(t)
-            probe_best = np.full_like(t, -1.0)
+            best = np.full_like(t, -1.0)
             for c in members:
-                p, ps = c.presence(t, side)
-                pp, _ = c.presence(t + side * EPS, side)
-                better = pp > probe_best
-                presence = np.where(better, p, presence)
-                presence_slope = np.where(better, ps, presence_slope)
-                probe_best = np.where(better, pp, probe_best)
+                lo, hi, p, ps = c.presence_slice(t, side)
+                pp = c.presence(t[lo:hi] + side * EPS, side)[0]
+                better = pp > best[lo:hi]
+                presence[lo:hi] = np.where(better, p, presence[lo:hi])
+                presence_slope[lo:hi] = np.where(better, ps, presence_slope[lo:hi])
+                best[lo:hi] = np.where(better, pp, best[lo:hi])
             mask, mask_slope = mask * (1.0 - presence), mask_slope * (1.0 - presence) - mask * presence_slope
         return value, slope
     raise ValueError(f"unknown combination policy {policy!r}")
+
+
+class RampTable:
+    """Every ramp of a set of contributions in arrays, for the sum policy.
+
+    An envelope starts and ends at neutral and its ramps join end to start,
+    so it equals the sum of its ramps' rises, each (v1 - v0) * ease(s) with s
+    clamped to [0, 1]. The sum over many contributions is then one cumulative
+    sum for the finished ramps plus the few ramps under way at each time.
+    """
+
+    def __init__(self, contributions):
+        ramps = [r for c in contributions for r in c.envelope.ramps if r.v1 != r.v0]
+        self.t0 = np.array([r.t0 for r in ramps])
+        self.t1 = np.array([r.t1 for r in ramps])
+        self.rise = np.array([r.v1 - r.v0 for r in ramps])
+        self.ease = np.array([EASE_CODES[r.ease] for r in ramps], dtype=np.int8)
+        by_end = np.argsort(self.t1, kind="stable")
+        self.ends_sorted = self.t1[by_end]
+        self.done = np.concatenate(([0.0], np.cumsum(self.rise[by_end])))
+
+    def eval(self, t: np.ndarray, side: float):
+        """Value and one-sided slope at sorted times t."""
+        probe = t + side * EPS
+        value = self.done[np.searchsorted(self.ends_sorted, probe, "right")]
+        slope = np.zeros_like(t)
+        if not len(self.t0):
+            return _snap(value), slope
+        lo = np.searchsorted(probe, self.t0, "left")     # first time with probe >= t0
+        hi = np.searchsorted(probe, self.t1, "left")     # first time with probe >= t1
+        counts = np.maximum(hi - lo, 0)
+        total = int(counts.sum())
+        if total == 0:
+            return value, slope
+        which = np.repeat(np.arange(len(counts)), counts)
+        offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+        at = lo[which] + offsets
+        span = self.t1[which] - self.t0[which]
+        safe = np.where(span > 0, span, 1.0)
+        u = np.clip((t[at] - self.t0[which]) / safe, 0.0, 1.0)
+        f, df = np.zeros_like(u), np.zeros_like(u)
+        codes = self.ease[which]
+        for name, code in EASE_CODES.items():
+            sel = codes == code
+            if sel.any():
+                f[sel], df[sel] = EASES[name](u[sel])
+        rise = self.rise[which]
+        n = len(t)
+        value = value + np.bincount(at, weights=rise * f, minlength=n)
+        slope = slope + np.bincount(at, weights=np.where(span > 0, rise * df / safe, 0.0), minlength=n)
+        return _snap(value), slope
+
+
+def _snap(value: np.ndarray) -> np.ndarray:
+    """A finished envelope's rises cancel to zero up to rounding; make it exact."""
+    return np.where(np.abs(value) < 1e-12, 0.0, value)
+
+
+class Pool:
+    """Contributions indexed by time, so an evaluation only visits the ones
+    that overlap the times asked for (long utterances have thousands)."""
+
+    def __init__(self, contributions):
+        self.items = sorted(contributions, key=lambda c: (c.envelope.start, c.envelope.end))
+        self.starts = np.array([c.envelope.start for c in self.items])
+        self.ends = np.array([c.envelope.end for c in self.items])
+        self.reach = np.maximum.accumulate(self.ends) if len(self.items) else self.ends
+
+    def overlapping(self, a: float, b: float) -> list[Contribution]:
+        if not self.items:
+            return []
+        hi = int(np.searchsorted(self.starts, b + 4 * EPS, "right"))
+        lo = int(np.searchsorted(self.reach, a - 4 * EPS, "left"))
+        if lo >= hi:
+            return []
+        return [self.items[i] for i in lo + np.flatnonzero(self.ends[lo:hi] >= a - 4 * EPS)]
+
+
+def _sorted(t):
+    """Sorted float times, and how to put results back in the caller's order."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    if t.size < 2 or np.all(t[1:] >= t[:-1]):
+        return t, None
+    order = np.argsort(t, kind="stable")
+    return t[order], order
+
+
+def _unsort(order, *arrays):
+    if order is None:
+        return arrays
+    out = []
+    for a in arrays:
+        back = np.empty_like(a)
+        back[order] = a
+        out.append(back)
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -168,72 +285,128 @@ class MorphCurve:
     high: float = 1.0
     policy: str = "sum"
 
-    def net(self, contributions, t, side=1.0):
-        return combine(contributions, np.asarray(t, dtype=float), side, self.policy)
+    @functools.cached_property
+    def _pools(self) -> tuple[Pool, Pool]:
+        return Pool(self.own), Pool(self.borrowed)
 
-    def raw(self, t: np.ndarray, side: float = 1.0):
-        """The combined weight before clamping: own net plus the antagonist's deficit."""
-        t = np.asarray(t, dtype=float)
-        value, slope = self.net(self.own, t, side)
+    @functools.cached_property
+    def _tables(self) -> tuple[RampTable, RampTable]:
+        return RampTable(self.own), RampTable(self.borrowed)
+
+    @functools.cached_property
+    def _clusters(self):
+        """For max and priority: contributions alone in time combine as a plain
+        sum (a ramp table); only groups that overlap need the policy."""
+        out = []
+        for pool in (self.own, self.borrowed):
+            groups: list[list[Contribution]] = []
+            reach = -np.inf
+            for c in sorted(pool, key=lambda c: (c.envelope.start, c.envelope.end)):
+                if groups and c.envelope.start < reach:
+                    groups[-1].append(c)
+                else:
+                    groups.append([c])
+                reach = max(reach, c.envelope.end)
+            alone = RampTable([g[0] for g in groups if len(g) == 1])
+            shared = [(min(c.envelope.start for c in g), max(c.envelope.end for c in g), g)
+                      for g in groups if len(g) > 1]
+            out.append((alone, shared))
+        return out
+
+    def net(self, which: int, t: np.ndarray, side: float = 1.0):
+        """The combined contributions of the morph (0) or of its antagonist (1)."""
+        if self.policy == "sum":
+            return self._tables[which].eval(t, side)
+        alone, shared = self._clusters[which]
+        value, slope = alone.eval(t, side)
+        for a, b, group in shared:
+            lo = int(np.searchsorted(t, a - 2 * EPS, "left"))
+            hi = int(np.searchsorted(t, b + 2 * EPS, "right"))
+            if lo < hi:
+                v, s = combine(group, t[lo:hi], side, self.policy)
+                value[lo:hi] += v
+                slope[lo:hi] += s
+        return value, slope
+
+    def _raw_sorted(self, t: np.ndarray, side: float):
+        value, slope = self.net(0, t, side)
         if self.antagonist is None:
             return value, slope
-        probe_v, _ = self.net(self.own, t + side * EPS, side)
+        probe_v, _ = self.net(0, t + side * EPS, side)
         keep = probe_v > 0
         value, slope = np.where(keep, value, 0.0), np.where(keep, slope, 0.0)
         if self.borrowed:
-            bv, bs = self.net(self.borrowed, t, side)
-            probe_b, _ = self.net(self.borrowed, t + side * EPS, side)
+            bv, bs = self.net(1, t, side)
+            probe_b, _ = self.net(1, t + side * EPS, side)
             deficit = probe_b < 0
             value = value + np.where(deficit, -bv, 0.0)
             slope = slope + np.where(deficit, -bs, 0.0)
         return value, slope
 
-    def eval(self, t: np.ndarray, side: float = 1.0):
+    def raw(self, t, side: float = 1.0):
+        """The combined weight before clamping: own net plus the antagonist's deficit."""
+        t, order = _sorted(t)
+        return _unsort(order, *self._raw_sorted(t, side))
+
+    def eval(self, t, side: float = 1.0):
         """Value and one-sided slope of the morph weight as a viewer should show it."""
-        t = np.asarray(t, dtype=float)
-        value, slope = self.raw(t, side)
-        probe, _ = self.raw(t + side * EPS, side)
+        t, order = _sorted(t)
+        value, slope = self._raw_sorted(t, side)
+        probe, _ = self._raw_sorted(t + side * EPS, side)
         clamped = (probe > self.high) | (probe < self.low)
-        return np.clip(value, self.low, self.high), np.where(clamped, 0.0, slope)
+        return _unsort(order, np.clip(value, self.low, self.high), np.where(clamped, 0.0, slope))
 
     def value(self, t) -> np.ndarray:
-        return self.eval(np.atleast_1d(np.asarray(t, dtype=float)))[0]
+        return self.eval(t)[0]
 
     def knots(self) -> list[float]:
         return sorted({k for c in self.own + self.borrowed for k in c.envelope.knots()})
+
+    def grid(self, knots: list[float], samples: int) -> np.ndarray:
+        """`samples` + 1 times across each interval between knots, (intervals, samples + 1)."""
+        return np.linspace(knots[:-1], knots[1:], samples + 1, axis=1)
 
     def kinks(self, knots: list[float], samples: int = 32) -> list[float]:
         """Times between knots where the curve bends: a sum crossing zero or a
         bound, or (max, priority) one contribution overtaking another."""
         if len(knots) < 2:
             return []
-        grid = np.linspace(knots[:-1], knots[1:], samples + 1, axis=1)   # (intervals, samples + 1)
+        grid = self.grid(knots, samples)
         t = grid.reshape(-1)
         probes = []
-        raw = self.raw(t)[0]
+        raw = self._raw_sorted(t, 1.0)[0]
         if raw.max() > self.high:
             probes.append((lambda x: self.raw(x)[0] - self.high, raw - self.high))
         if raw.min() < self.low:
             probes.append((lambda x: self.raw(x)[0] - self.low, raw - self.low))
         if self.antagonist is not None:
-            for pool in (self.own, self.borrowed):
+            for which, pool in enumerate((self.own, self.borrowed)):
                 if pool:
-                    f = (lambda x, pool=pool: self.net(pool, x)[0])
-                    probes.append((f, None))
-        if self.policy != "sum":
-            pool = self.own + self.borrowed
-            for i, c in enumerate(pool):
-                for d in pool[i + 1:]:
-                    if self.policy == "max":
-                        probes.append((lambda x, c=c, d=d: c.envelope.eval(x)[0] - d.envelope.eval(x)[0], None))
-                    elif c.priority == d.priority:
-                        probes.append((lambda x, c=c, d=d: c.presence(x)[0] - d.presence(x)[0], None))
+                    probes.append((lambda x, which=which: self.net(which, _sorted(x)[0])[0], None))
+        for c, d in self.overlapping_pairs():
+            if self.policy == "max":
+                probes.append((lambda x, c=c, d=d: c.envelope.eval(x)[0] - d.envelope.eval(x)[0], None))
+            elif self.policy == "priority" and c.priority == d.priority:
+                probes.append((lambda x, c=c, d=d: c.presence(x)[0] - d.presence(x)[0], None))
         found: list[float] = []
         for probe, y in probes:
             y = (probe(t) if y is None else y).reshape(grid.shape)
             rows, cols = np.nonzero(np.sign(y[:, :-1]) * np.sign(y[:, 1:]) < 0)
             found += [_bisect(probe, grid[r, c], grid[r, c + 1]) for r, c in zip(rows, cols)]
         return sorted(found)
+
+    def overlapping_pairs(self) -> list[tuple[Contribution, Contribution]]:
+        """Pairs of own contributions that overlap in time (where max or
+        priority has something to decide)."""
+        if self.policy == "sum":
+            return []
+        pool = self._pools[0]
+        pairs = []
+        for i, c in enumerate(pool.items):
+            for d in pool.overlapping(c.envelope.start, c.envelope.end):
+                if d is not c and pool.items.index(d) > i:
+                    pairs.append((c, d))
+        return pairs
 
     def sources(self) -> tuple[Contribution, ...]:
         return self.own + self.borrowed

@@ -37,27 +37,31 @@ def _f32(t: float) -> float:
     return float(np.float32(t))
 
 
-def _fit(curve: MorphCurve, a: float, b: float, tolerance: float, depth: int = 0) -> list[float]:
-    """Key times in [a, b] so Hermite segments follow the curve within tolerance."""
-    (va, vb), _ = curve.eval(np.array([a, b]), 1.0)
-    _, (sa,) = curve.eval(np.array([a]), 1.0)
-    _, (sb,) = curve.eval(np.array([b]), -1.0)
-    probe = a + (b - a) * _PROBES
-    error = np.max(np.abs(hermite(probe, a, b, va, vb, sa, sb) - curve.value(probe)))
-    if error <= tolerance or depth >= MAX_DEPTH or b - a < 1e-4:
-        return [a, b]
-    mid = _f32(0.5 * (a + b))
-    return _fit(curve, a, mid, tolerance, depth + 1)[:-1] + _fit(curve, mid, b, tolerance, depth + 1)
-
-
 def curve_key_times(curve: MorphCurve, tolerance: float = TOLERANCE) -> list[float]:
+    """Key times so Hermite segments follow the curve within tolerance: its
+    knots and kinks, then midpoints where a segment is off, level by level
+    (all segments of a level in one vectorised evaluation)."""
     knots = curve.knots()
-    points = set(knots) | set(curve.kinks(knots))
-    edges = sorted({_f32(t) for t in points})
-    times = {edges[0]}
-    for a, b in zip(edges, edges[1:]):
-        times.update(_fit(curve, a, b, tolerance))
-    return sorted(times)
+    edges = np.unique(np.array([_f32(t) for t in set(knots) | set(curve.kinks(knots))]))
+    keys = [edges]
+    a, b = edges[:-1], edges[1:]
+    for depth in range(MAX_DEPTH + 1):
+        if not len(a):
+            break
+        va, sa = curve.eval(a, 1.0)
+        vb, sb = curve.eval(b, -1.0)
+        probe = a[:, None] + (b - a)[:, None] * _PROBES[None, :]
+        exact = curve.value(probe.reshape(-1)).reshape(probe.shape)
+        fitted = hermite(probe, a[:, None], b[:, None], va[:, None], vb[:, None], sa[:, None], sb[:, None])
+        bad = (np.max(np.abs(fitted - exact), axis=1) > tolerance) & (b - a >= 1e-4)
+        if depth == MAX_DEPTH or not bad.any():
+            break
+        mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
+        keys.append(mid)
+        a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
+        order = np.argsort(a, kind="stable")
+        a, b = a[order], b[order]
+    return np.unique(np.concatenate(keys)).tolist()
 
 
 def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
@@ -91,18 +95,13 @@ def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
 
 
 def _changing(values: np.ndarray, ins: np.ndarray, outs: np.ndarray) -> np.ndarray:
-    """Keep a key unless every morph is constant from the key before to the key after."""
-    k = len(values)
-    keep = np.ones(k, dtype=bool)
-    if k <= 2:
+    """Keep a key unless every morph is constant from the key before to the key
+    after (flatness carries along a run, so neighbours decide)."""
+    keep = np.ones(len(values), dtype=bool)
+    if len(values) <= 2:
         return keep
-    last = 0
-    for i in range(1, k - 1):
-        flat = (np.all(values[last] == values[i]) and np.all(values[i] == values[i + 1])
-                and not np.any(outs[last]) and not np.any(ins[i]) and not np.any(outs[i])
-                and not np.any(ins[i + 1]))
-        if flat:
-            keep[i] = False
-        else:
-            last = i
+    level = np.all(values[:-2] == values[1:-1], axis=1) & np.all(values[1:-1] == values[2:], axis=1)
+    still = (~np.any(outs[:-2], axis=1) & ~np.any(ins[1:-1], axis=1) & ~np.any(outs[1:-1], axis=1)
+             & ~np.any(ins[2:], axis=1))
+    keep[1:-1] = ~(level & still)
     return keep

@@ -11,6 +11,7 @@ second without passing through neutral.
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -159,12 +160,15 @@ def link(motions: list[BlockMotion], max_gap: float) -> list[tuple[BlockMotion, 
     Several blocks ending together (the phases of one rule) may all lead into
     the same next block."""
     order = sorted((m for m in motions if m.ramps), key=lambda m: (m.start, m.end, m.block.label))
+    starts = [m.start for m in order]
     links = []
     for first in order:
-        candidates = [m for m in order if m is not first
-                      and m.start >= first.end - 1e-9 and m.start - first.end <= max_gap + 1e-9]
-        if candidates:
-            links.append((first, min(candidates, key=lambda m: (m.start, m.end, m.block.label))))
+        j = bisect.bisect_left(starts, first.end - 1e-9)
+        while j < len(order) and starts[j] - first.end <= max_gap + 1e-9:
+            if order[j] is not first:
+                links.append((first, order[j]))   # the earliest start (order breaks ties)
+                break
+            j += 1
     for second in {id(b): b for _, b in links}.values():
         _join([a for a, b in links if b is second], second)
     return links

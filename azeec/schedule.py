@@ -69,9 +69,7 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
 
 
 def _moves(curve: MorphCurve) -> bool:
-    knots = curve.knots()
-    t = np.linspace(knots[0], knots[-1], 257)
-    return bool(np.any(np.abs(curve.value(t)) > 1e-9))
+    return bool(np.any(np.abs(curve.value(_samples(curve))) > 1e-9))
 
 
 def _stretches(mask: np.ndarray):
@@ -80,9 +78,12 @@ def _stretches(mask: np.ndarray):
     return list(zip(edges[::2], edges[1::2] - 1))
 
 
-def _samples(curve: MorphCurve) -> np.ndarray:
+def _samples(curve: MorphCurve, per_interval: int = 16) -> np.ndarray:
+    """Times across every interval between the curve's knots, sorted."""
     knots = curve.knots()
-    return np.linspace(knots[0], knots[-1], 2049)
+    if len(knots) < 2:
+        return np.array(knots, dtype=float)
+    return np.unique(curve.grid(knots, per_interval).reshape(-1))
 
 
 def _names(contributions) -> str:
@@ -110,26 +111,22 @@ def clamp_warnings(curve: MorphCurve) -> list[Diagnostic]:
 
 def override_warnings(curve: MorphCurve) -> list[Diagnostic]:
     """Under max and priority, report where one rule's contribution set another's aside."""
-    if curve.policy == "sum" or len(curve.own) < 2:
-        return []
-    t = _samples(curve)
-    present = np.array([c.presence(t)[0] > 1e-6 for c in curve.own])
     found: list[Diagnostic] = []
-    for i, c in enumerate(curve.own):
-        for k in range(i + 1, len(curve.own)):
-            d = curve.own[k]
-            if curve.policy == "priority" and c.priority == d.priority:
-                continue
-            for a, b in _stretches(present[i] & present[k]):
-                if curve.policy == "priority":
-                    winner, loser = (c, d) if c.priority > d.priority else (d, c)
-                    how = f"priority {winner.priority:g} over {loser.priority:g}"
-                else:
-                    values = np.array([c.envelope.eval(t[a:b + 1])[0], d.envelope.eval(t[a:b + 1])[0]])
-                    winner, loser = (c, d) if values[0].mean() >= values[1].mean() else (d, c)
-                    how = "the stronger contribution wins (max)"
-                found.append(warning(
-                    "W202", f"morph {curve.morph}: {winner.rule} ({winner.origin}) overrides {loser.rule} "
-                    f"({loser.origin}) from {t[a]:.2f} s to {t[b]:.2f} s; {how}",
-                    hint="policies and priorities are set in templates/combine.toml"))
+    for c, d in curve.overlapping_pairs():
+        if curve.policy == "priority" and c.priority == d.priority:
+            continue
+        t = np.linspace(max(c.envelope.start, d.envelope.start), min(c.envelope.end, d.envelope.end), 257)
+        both = (c.presence(t)[0] > 1e-6) & (d.presence(t)[0] > 1e-6)
+        for a, b in _stretches(both):
+            if curve.policy == "priority":
+                winner, loser = (c, d) if c.priority > d.priority else (d, c)
+                how = f"priority {winner.priority:g} over {loser.priority:g}"
+            else:
+                mine, theirs = c.envelope.eval(t[a:b + 1])[0].mean(), d.envelope.eval(t[a:b + 1])[0].mean()
+                winner, loser = (c, d) if mine >= theirs else (d, c)
+                how = "the stronger contribution wins (max)"
+            found.append(warning(
+                "W202", f"morph {curve.morph}: {winner.rule} ({winner.origin}) overrides {loser.rule} "
+                f"({loser.origin}) from {t[a]:.2f} s to {t[b]:.2f} s; {how}",
+                hint="policies and priorities are set in templates/combine.toml"))
     return found

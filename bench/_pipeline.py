@@ -1,0 +1,204 @@
+"""Shared helpers for the bench scripts (not a test module; never collected by pytest).
+
+`run_stages` calls azeec's stage functions in the order `azeec.compiler.compile_source`
+calls them, timing each one with perf_counter. `verify_stages` checks that the stage-by-stage
+run gives the same bytes as compile_source, so the split cannot silently drift from the compiler.
+"""
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BENCH = ROOT / "bench"
+OUT = Path(os.environ.get("AZEEC_BENCH_OUT", ROOT / "out" / "bench"))
+PY = Path(os.environ.get("AZEEC_BENCH_PY", ROOT / ".venv" / "bin" / "python"))
+AZEEC = PY.parent / "azeec"
+ONE_SIGN = "big-threatening(hot())\n"
+
+# (label, azee source, rule applications); used by the generators below.
+PATTERN = (
+    ("big-threatening(hot())", 1),
+    ("no-worries(hot())", 1),
+    ("big-threatening(no-worries(hot()))", 2),
+)
+
+
+def facial_rules() -> list[str]:
+    """The library's facial rules: rules whose only required parameter is the signed content
+    and whose application `rule(hot())` puts at least one face block in the score."""
+    from azeec.compiler import compile_source
+    from azeec.library import load_library
+    found = []
+    for name, rule in sorted(load_library().rules.items()):
+        required = [p for p in rule.params if p.default is None]
+        if len(rule.params) < 1 or len(required) != 1 or required[0] is not rule.params[0]:
+            continue
+        try:
+            score = compile_source(f"{name}(hot())\n", "probe.azee", export=False).score
+        except Exception:
+            continue
+        if score.face_blocks():
+            found.append(name)
+    return found
+
+
+def generate(n: int, rules: list[str] | None = None) -> str:
+    """An utterance file with exactly n facial-rule applications: single and nested
+    applications of every rule in the library, one utterance per line."""
+    rules = rules or ["big-threatening", "no-worries"]
+    lines, count, i = [], 0, 0
+    while count < n:
+        a, b = rules[i % len(rules)], rules[(i + 1) % len(rules)]
+        if i % 3 == 2 and n - count >= 2:
+            lines.append(f"{a}({b}(hot()))")
+            count += 2
+        else:
+            lines.append(f"{a}(hot())")
+            count += 1
+        i += 1
+    return "\n".join(lines) + "\n"
+
+
+def median(xs):
+    return statistics.median(xs) if xs else None
+
+
+# (module, function, stage): the pipeline's stage functions, as compile_source calls them.
+STAGE_FUNCTIONS = (
+    ("azeec.library", "load_library", "library"),
+    ("azeec.parse", "_parser", "grammar build (Lark)"),
+    ("azeec.parse", "parse", "parse"),
+    ("azeec.morphset", "load_morphset", "morphset"),
+    ("azeec.resolve", "resolve", "resolve"),
+    ("azeec.schedule", "schedule", "schedule"),
+    ("azeec.keys", "cubic_keys", "keys"),
+    ("azeec.keys", "sampled_keys", "keys"),
+    ("azeec.avatar", "load_avatar", "avatar load"),
+    ("azeec.export", "bind", "bind"),
+    ("azeec.export", "overflow_warnings", "export"),
+    ("azeec.export", "export_glb", "export"),
+)
+
+
+class StageTimer:
+    """Wraps the stage functions in place (and every azeec module's reference to them) so a
+    real compile_source run is split by stage. Time is exclusive: a stage called inside another
+    (templates parsed while loading the library) is keyed "outer > inner"."""
+
+    def __init__(self):
+        import importlib
+        import sys as _sys
+        self.times: dict[str, float] = {}
+        self.stack: list[str] = []
+        self.patched = []
+        for module_name, attr, stage in STAGE_FUNCTIONS:
+            try:
+                module = importlib.import_module(module_name)
+            except ImportError:
+                continue
+            original = getattr(module, attr, None)
+            if original is None:
+                continue
+            wrapper = self._wrap(original, stage)
+            for mod in list(_sys.modules.values()):
+                if getattr(mod, "__name__", "").startswith("azeec") and mod.__dict__.get(attr) is original:
+                    mod.__dict__[attr] = wrapper
+                    self.patched.append((mod, attr, original))
+
+    def _wrap(self, fn, stage):
+        t = time.perf_counter
+
+        def wrapper(*args, **kwargs):
+            if self.stack and self.stack[-1].rsplit(" > ", 1)[-1] == stage:   # recursion into the same stage
+                return fn(*args, **kwargs)
+            key = f"{self.stack[-1]} > {stage}" if self.stack else stage
+            self.stack.append(key)
+            start = t()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                elapsed = t() - start
+                self.stack.pop()
+                self.times[key] = self.times.get(key, 0.0) + elapsed
+                if self.stack:                               # exclusive: take it out of the caller
+                    self.times[self.stack[-1]] = self.times.get(self.stack[-1], 0.0) - elapsed
+        wrapper.__wrapped__ = fn
+        return wrapper
+
+    def restore(self):
+        for mod, attr, original in reversed(self.patched):
+            mod.__dict__[attr] = original
+        self.patched.clear()
+
+
+def run_stages(text: str, file: str, options=None, output: Path | None = None) -> tuple[dict, dict]:
+    """One real compile_source run, split by stage; returns (seconds per stage, info).
+    "compile_source (rest)" is compile_source's own time outside the stage functions."""
+    from azeec.compiler import Options, compile_source
+    from azeec.output import write_atomic
+    options = options or Options()
+    timer = StageTimer()
+    try:
+        start = time.perf_counter()
+        result = compile_source(text, file, options)
+        total = time.perf_counter() - start
+    finally:
+        timer.restore()
+    times = dict(timer.times)
+    times["compile_source (rest)"] = total - sum(times.values())
+    if output is not None:
+        start = time.perf_counter()
+        write_atomic(output, result.glb)
+        times["write"] = time.perf_counter() - start
+    info = dict(glb_bytes=len(result.glb), duration=result.score.duration, keys=int(result.keyframes.count),
+                morphs=len(result.keyframes.morphs), blocks=len(result.score.face_blocks()),
+                compile_source_s=total)
+    return times, info | {"_glb": result.glb}
+
+
+def verify_stages(text: str = ONE_SIGN, file: str = "one.azee") -> bool:
+    """The instrumented run gives the same bytes as a plain compile_source."""
+    from azeec.compiler import compile_source
+    _, info = run_stages(text, file)
+    return info["_glb"] == compile_source(text, file).glb
+
+
+def run_json(args: list[str], timeout: float = 900, **kw) -> dict:
+    """Run a child that prints one JSON object on its last stdout line."""
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=timeout, **kw)
+    if proc.returncode != 0:
+        raise RuntimeError(f"child exited {proc.returncode}: {proc.stderr.strip()[-1500:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def wall(args: list[str], runs: int, **kw) -> list[float]:
+    out = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        subprocess.run(args, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **kw)
+        out.append(time.perf_counter() - start)
+    return out
+
+
+def save(name: str, data: dict) -> Path:
+    OUT.mkdir(parents=True, exist_ok=True)
+    path = OUT / f"{name}.json"
+    path.write_text(json.dumps(data, indent=2, default=str) + "\n")
+    return path
+
+
+def machine() -> dict:
+    return dict(python=sys.version.split()[0], cpus=os.cpu_count(), loadavg=os.getloadavg(),
+                time=time.strftime("%Y-%m-%dT%H:%M:%S"))
+
+
+def fmt_s(x) -> str:
+    if x is None:
+        return "-"
+    return f"{x * 1000:.1f} ms" if x < 1 else f"{x:.2f} s"

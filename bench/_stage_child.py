@@ -1,0 +1,40 @@
+"""Child process for bench/latency.py: one fresh interpreter; times the imports, then one real
+compile_source run split by stage (bench/_pipeline.StageTimer), then the write. Prints one JSON
+line. Not a test module."""
+import time
+
+T0 = time.perf_counter()
+import sys  # noqa: E402
+
+times = {}
+mark = T0
+
+
+def lap(name):
+    global mark
+    now = time.perf_counter()
+    times[name] = now - mark
+    mark = now
+
+
+import azeec.cli  # noqa: E402,F401  (what the `azeec` script loads before any command)
+lap("imports: azeec.cli")
+import azeec.compiler, azeec.library, azeec.morphset, azeec.parse, azeec.resolve  # noqa: E401,E402
+import azeec.keys, azeec.schedule, azeec.avatar, azeec.export, azeec.output  # noqa: E401,E402
+lap("imports: stage modules (+ numpy, lark, ...)")
+import json  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _pipeline import run_stages  # noqa: E402
+from azeec.compiler import Options  # noqa: E402
+lap("bench helper")
+
+src, out = Path(sys.argv[1]), Path(sys.argv[2])
+sample = float(sys.argv[3]) if len(sys.argv) > 3 else None
+stages, info = run_stages(src.read_text("utf-8"), str(src), Options(sample_fps=sample), output=out)
+for k, v in stages.items():
+    times[k] = v
+info.pop("_glb")
+print(json.dumps({"times": times, "info": info, "total_in_process": time.perf_counter() - T0,
+                  "modules": sorted(m for m in sys.modules if m.split(".")[0] not in sys.stdlib_module_names)}))

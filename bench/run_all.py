@@ -1,0 +1,109 @@
+"""`make bench`: run every bench, print one table with the target beside each figure, write
+out/bench/results.json (and one JSON per bench beside it). Targets are reported, never asserted:
+the exit status is 0 whatever the figures (1 only if a bench itself crashed).
+
+    .venv/bin/python bench/run_all.py [--quick] [--skip-blender] [--scaling-timeout 120]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import blender_route  # noqa: E402
+import latency  # noqa: E402
+import scaling  # noqa: E402
+import size  # noqa: E402
+from _pipeline import OUT, fmt_s, machine, save  # noqa: E402
+
+
+def verdict(ok) -> str:
+    return "-" if ok is None else ("PASS" if ok else "MISS")
+
+
+def summary(results: dict) -> list[tuple[str, str, str, str]]:
+    rows = []
+    lat = results.get("latency")
+    if isinstance(lat, dict) and "whole_wall_s" in lat:
+        rows.append(("one-sign `azeec compile`, wall median", fmt_s(lat["whole_wall_s"]), "<= 0.3 s",
+                     verdict(lat["pass"])))
+    sc = results.get("scaling")
+    if isinstance(sc, dict) and "modes" in sc:
+        for mode, m in sc["modes"].items():
+            ratio = m.get("ratio_10k_1k")
+            rows.append((f"scaling {mode}: 10k/1k cost ratio", f"{ratio:.1f}x" if ratio else "did not finish",
+                         "<= 12x", verdict(m.get("pass_ratio"))))
+            r = m.get("rate_at_largest")
+            if r:
+                rows.append((f"scaling {mode}: rule applications/s (N={r['n']})", f"{r['rate_per_s']:,.0f}/s",
+                             f">= 5,000/s at N={max(sc['sizes'])}", verdict(m.get("pass_rate"))))
+    sz = results.get("size")
+    if isinstance(sz, dict) and "bytes_per_s" in sz:
+        rows.append(("animation bytes per s, CUBICSPLINE", f"{sz['bytes_per_s']:,.0f} B/s", "<= 4,096 B/s",
+                     verdict(sz["pass_"])))
+        rows.append(("avatar bytes", f"{sz['avatar_bytes']:,} B", "", ""))
+    bl = results.get("blender_route")
+    if isinstance(bl, dict):
+        if "speedup_min" in bl:
+            rows.append(("speed-up over Blender keying + export", f"{bl['speedup_min']:.1f}x", ">= 10x",
+                         verdict(bl["pass_"])))
+        else:
+            why = next((r.get("blender") for r in bl.get("rows", []) if isinstance(r.get("blender"), str)),
+                       bl.get("bpy", "skipped"))
+            rows.append(("speed-up over Blender keying + export", str(why)[:60], ">= 10x", "-"))
+    for name, value in results.items():
+        if isinstance(value, str):
+            rows.append((name, value[:60], "", "ERROR"))
+    return rows
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer runs; scaling up to N=1000")
+    ap.add_argument("--skip-blender", action="store_true")
+    ap.add_argument("--scaling-timeout", type=float, default=120, help="seconds per N (default 120)")
+    a = ap.parse_args()
+    runs = 10 if a.quick else 15
+    sizes = (10, 100, 1000) if a.quick else scaling.SIZES
+    started = time.perf_counter()
+    results: dict = {}
+    jobs = [("latency", lambda: latency.run(runs), latency.table),
+            ("scaling", lambda: scaling.run(sizes, a.scaling_timeout), scaling.table),
+            ("size", lambda: size.run(), size.table)]
+    if not a.skip_blender:
+        jobs.append(("blender_route", lambda: blender_route.run(2 if a.quick else 3), blender_route.table))
+    crashed = False
+    for name, fn, table in jobs:
+        print(f"== {name} ...", file=sys.stderr, flush=True)
+        try:
+            results[name] = fn()
+            save(name, results[name])
+            print(table(results[name]), flush=True)
+        except Exception:
+            crashed = True
+            results[name] = f"crashed: {traceback.format_exc().strip().splitlines()[-1]}"
+            traceback.print_exc()
+        print(flush=True)
+    if a.skip_blender:
+        results["blender_route"] = {"bpy": "skipped: --skip-blender", "rows": []}
+    rows = summary(results)
+    width = max(len(r[0]) for r in rows)
+    print(f"{'azeec bench':{width}}  {'measured':>22}  {'target':>24}  result")
+    for what, got, target, ok in rows:
+        print(f"{what:{width}}  {got:>22}  {target:>24}  {ok}")
+    results["summary"] = [dict(zip(("figure", "measured", "target", "result"), r)) for r in rows]
+    results["machine"] = machine()
+    results["bench_wall_s"] = time.perf_counter() - started
+    OUT.mkdir(parents=True, exist_ok=True)
+    path = OUT / "results.json"
+    path.write_text(json.dumps(results, indent=2, default=str) + "\n")
+    print(f"wrote {path} ({results['bench_wall_s']:.0f} s)")
+    return 1 if crashed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
