@@ -71,8 +71,13 @@ def load_avatar(path: Path | None = None) -> Avatar:
             raw, source, folder = Path(path).read_bytes(), str(path), Path(path).resolve().parent
         except OSError as exc:
             raise CompileError(error("E301", f"cannot read avatar {path}: {exc.strerror}")) from None
+    from . import gltf_safety as safety
+    safety.raise_if(safety.check_container(raw, source))
     gltf, chunk = parse_container(raw, source)
+    safety.raise_if(safety.check_uris(gltf, source) + safety.check_ranges(gltf, safety.declared_sizes(gltf, chunk),
+                                                                         source))
     gltf, blob = gather_buffers(gltf, chunk, folder, source)
+    safety.raise_if(safety.check_ranges(gltf, [len(blob)], source))
     return Avatar(gltf, blob, morph_targets(gltf), source, vrm_expressions(gltf))
 
 

@@ -101,7 +101,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     try:
-        return COMMANDS[args.command](args)
+        from .limits import run_deep
+        return run_deep(COMMANDS[args.command], args)
+    except RecursionError:   # a safety net: parse's nesting limit (E007) should come first
+        print("azeec: error[E007]: the input nests too deeply for azeec", file=sys.stderr)
+        return EXIT_INPUT
+    except MemoryError:
+        print("azeec: error[E009]: azeec ran out of memory on this input\n"
+              "  = hint: split it into several files; docs/diagnostics.md lists azeec's limits", file=sys.stderr)
+        return EXIT_INPUT
     except KeyboardInterrupt:
         print("azeec: interrupted", file=sys.stderr)
         return 130

@@ -79,11 +79,6 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
 
 def compile_file(path: Path, options: Options = Options(), sources: Sources | None = None,
                  export: bool = True) -> Result:
-    from .diagnostics import error
-    try:
-        text = Path(path).read_text("utf-8")
-    except UnicodeDecodeError as exc:
-        raise CompileError(error("E302", f"{path} is not UTF-8 text (byte {exc.start})")) from None
-    except OSError as exc:
-        raise CompileError(error("E301", f"cannot read {path}: {exc.strerror}")) from None
+    from .limits import read_text
+    text = read_text(path)
     return compile_source(text, str(path), options, sources, export)

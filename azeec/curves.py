@@ -328,19 +328,25 @@ class MorphCurve:
                 slope[lo:hi] += s
         return value, slope
 
+    @functools.cached_property
+    def _signs(self) -> tuple[set, set]:
+        return ({c.weight > 0 for c in self.own}, {c.weight > 0 for c in self.borrowed})
+
     def _raw_sorted(self, t: np.ndarray, side: float):
         value, slope = self.net(0, t, side)
         if self.antagonist is None:
             return value, slope
-        probe_v, _ = self.net(0, t + side * EPS, side)
-        keep = probe_v > 0
-        value, slope = np.where(keep, value, 0.0), np.where(keep, slope, 0.0)
-        if self.borrowed:
+        own_signs, borrowed_signs = self._signs
+        if False in own_signs:   # a negative net of its own goes to the antagonist instead
+            probe_v = value if True not in own_signs else self.net(0, t + side * EPS, side)[0]
+            keep = probe_v > 0
+            value, slope = np.where(keep, value, 0.0), np.where(keep, slope, 0.0)
+        if False in borrowed_signs:  # the antagonist's deficit comes here
             bv, bs = self.net(1, t, side)
-            probe_b, _ = self.net(1, t + side * EPS, side)
-            deficit = probe_b < 0
-            value = value + np.where(deficit, -bv, 0.0)
-            slope = slope + np.where(deficit, -bs, 0.0)
+            if True in borrowed_signs:
+                deficit = self.net(1, t + side * EPS, side)[0] < 0
+                bv, bs = np.where(deficit, bv, 0.0), np.where(deficit, bs, 0.0)
+            value, slope = value - bv, slope - bs
         return value, slope
 
     def raw(self, t, side: float = 1.0):
@@ -352,15 +358,41 @@ class MorphCurve:
         """Value and one-sided slope of the morph weight as a viewer should show it."""
         t, order = _sorted(t)
         value, slope = self._raw_sorted(t, side)
-        probe, _ = self._raw_sorted(t + side * EPS, side)
-        clamped = (probe > self.high) | (probe < self.low)
-        return _unsort(order, np.clip(value, self.low, self.high), np.where(clamped, 0.0, slope))
+        if self.may_leave_range():
+            probe, _ = self._raw_sorted(t + side * EPS, side)
+            slope = np.where((probe > self.high) | (probe < self.low), 0.0, slope)
+        return _unsort(order, np.clip(value, self.low, self.high), slope)
 
     def value(self, t) -> np.ndarray:
         return self.eval(t)[0]
 
     def knots(self) -> list[float]:
-        return sorted({k for c in self.own + self.borrowed for k in c.envelope.knots()})
+        return list(self._knots)
+
+    @functools.cached_property
+    def _knots(self) -> tuple[float, ...]:
+        return tuple(sorted({k for c in self.own + self.borrowed for k in c.envelope.knots()}))
+
+    @functools.cached_property
+    def _extremes(self) -> tuple[float, float]:
+        """Bounds on the combined weight: the largest sums of positive and of
+        negative weights in force at once (a sweep over start and end events)."""
+        def peak(weights_and_spans):
+            events = sorted((t, -w if end else w) for w, a, b in weights_and_spans for t, end in ((a, False), (b, True)))
+            level, best = 0.0, 0.0
+            for _, delta in events:
+                level += delta
+                best = max(best, level)
+            return best
+        pool = [(c.weight, c.envelope.start, c.envelope.end) for c in self.own]
+        pool += [(-c.weight, c.envelope.start, c.envelope.end) for c in self.borrowed]
+        high = peak([(w, a, b) for w, a, b in pool if w > 0])
+        low = -peak([(-w, a, b) for w, a, b in pool if w < 0])
+        return low, high
+
+    def may_leave_range(self) -> bool:
+        low, high = self._extremes
+        return high > self.high + 1e-12 or (low < self.low - 1e-12 and self.antagonist is None)
 
     def grid(self, knots: list[float], samples: int) -> np.ndarray:
         """`samples` + 1 times across each interval between knots, (intervals, samples + 1)."""
@@ -374,14 +406,16 @@ class MorphCurve:
         grid = self.grid(knots, samples)
         t = grid.reshape(-1)
         probes = []
-        raw = self._raw_sorted(t, 1.0)[0]
-        if raw.max() > self.high:
-            probes.append((lambda x: self.raw(x)[0] - self.high, raw - self.high))
-        if raw.min() < self.low:
-            probes.append((lambda x: self.raw(x)[0] - self.low, raw - self.low))
+        if self.may_leave_range():
+            raw = self._raw_sorted(t, 1.0)[0]
+            if raw.max() > self.high:
+                probes.append((lambda x: self.raw(x)[0] - self.high, raw - self.high))
+            if raw.min() < self.low:
+                probes.append((lambda x: self.raw(x)[0] - self.low, raw - self.low))
         if self.antagonist is not None:
             for which, pool in enumerate((self.own, self.borrowed)):
-                if pool:
+                mixed = any(c.weight > 0 for c in pool) and any(c.weight < 0 for c in pool)
+                if mixed:   # a net of one sign never crosses zero
                     probes.append((lambda x, which=which: self.net(which, _sorted(x)[0])[0], None))
         for c, d in self.overlapping_pairs():
             if self.policy == "max":

@@ -68,24 +68,36 @@ def bind(avatar: Avatar, keyframes: Keyframes, profile: str | None = None, profi
 
 
 def weight_matrix(binding: Binding, keyframes: Keyframes, which: np.ndarray) -> np.ndarray:
+    """Full weight vectors (keys x the node's targets) for one of the key arrays."""
     out = np.zeros((keyframes.count, len(binding.target.names)), dtype=np.float64)
-    for column, index, gain in binding.columns:
-        out[:, index] += gain * which[:, column]
+    used, compact = driven_columns(binding, keyframes, which)
+    out[:, used] = compact
     return out
+
+
+def driven_columns(binding: Binding, keyframes: Keyframes, which: np.ndarray):
+    """(the node's driven target indices, keys x those targets): long utterances
+    would not fit as full vectors of every target."""
+    used = np.array(sorted({index for _, index, _ in binding.columns}), dtype=np.int64)
+    place = {int(index): k for k, index in enumerate(used)}
+    compact = np.zeros((keyframes.count, len(used)), dtype=np.float64)
+    for column, index, gain in binding.columns:
+        compact[:, place[index]] += gain * which[:, column]
+    return used, compact
 
 
 def overflow_warnings(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding]) -> list[Diagnostic]:
     """W302: a target driven by several morphs whose summed weight passes 1 at a key."""
     found = []
     for b in bindings:
-        values = weight_matrix(b, keyframes, keyframes.values)
-        for index in sorted({i for _, i, _ in b.columns}):
-            peak = int(np.argmax(values[:, index]))
-            if values[peak, index] > 1.0 + 1e-6:
+        used, values = driven_columns(b, keyframes, keyframes.values)
+        for local, index in enumerate(used.tolist()):
+            peak = int(np.argmax(values[:, local]))
+            if values[peak, local] > 1.0 + 1e-6:
                 morphs = sorted({keyframes.morphs[j] for j, i, _ in b.columns if i == index})
                 found.append(warning(
                     "W302", f"target {b.target.names[index]} of node {b.target.node} reaches "
-                    f"{values[peak, index]:.2f} at {float(keyframes.times[peak]):.2f} s ({' + '.join(morphs)}); "
+                    f"{values[peak, local]:.2f} at {float(keyframes.times[peak]):.2f} s ({' + '.join(morphs)}); "
                     "viewers do not clamp morph weights", hint="lower a weight or a gain in the profile"))
     return found
 
@@ -115,15 +127,15 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
     time_accessor = add_accessor(bufferView=add_view(times.tobytes()), componentType=FLOAT, count=len(times),
                                  type="SCALAR", min=[float(times.min())], max=[float(times.max())])
     animation = {"name": name, "samplers": [], "channels": []}
+    cubic = keyframes.interpolation == "CUBICSPLINE"
+    parts = (keyframes.in_tangents, keyframes.values, keyframes.out_tangents) if cubic else (keyframes.values,)
     for binding in bindings:
-        if keyframes.interpolation == "CUBICSPLINE":
-            stacked = np.stack([weight_matrix(binding, keyframes, keyframes.in_tangents),
-                                weight_matrix(binding, keyframes, keyframes.values),
-                                weight_matrix(binding, keyframes, keyframes.out_tangents)], axis=1)
-        else:
-            stacked = weight_matrix(binding, keyframes, keyframes.values)
-        flat = stacked.astype(np.float32).reshape(-1)
-        output = add_accessor(**_output_fields(flat, add_view))
+        columns = []
+        for which in parts:
+            used, compact = driven_columns(binding, keyframes, which)
+            columns.append(compact.astype(np.float32))
+        stacked = np.stack(columns, axis=1)                     # keys x parts x driven targets
+        output = add_accessor(**_output_fields(stacked, used, len(binding.target.names), add_view))
         animation["samplers"].append({"input": time_accessor, "output": output,
                                       "interpolation": keyframes.interpolation})
         animation["channels"].append({"sampler": len(animation["samplers"]) - 1,
@@ -149,20 +161,25 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
 FLOAT, UNSIGNED_SHORT, UNSIGNED_INT = 5126, 5123, 5125
 
 
-def _output_fields(flat: np.ndarray, add_view) -> dict:
-    """Dense floats, or sparse over zeros when that is smaller."""
-    nonzero = np.flatnonzero(flat)
-    dense_size = flat.nbytes
-    index_type, index_dtype = (UNSIGNED_SHORT, np.uint16) if flat.size <= 0xFFFF else (UNSIGNED_INT, np.uint32)
+def _output_fields(stacked: np.ndarray, used: np.ndarray, width: int, add_view) -> dict:
+    """The sampler output, full weight vectors of `width` targets per key and
+    part: sparse over zeros when that is smaller, dense floats otherwise."""
+    keys, parts, _ = stacked.shape
+    count = keys * parts * width
+    row, part, local = np.nonzero(stacked)
+    nonzero = (row * parts + part) * width + used[local]          # increasing: C order, sorted targets
+    index_type, index_dtype = (UNSIGNED_SHORT, np.uint16) if count <= 0xFFFF else (UNSIGNED_INT, np.uint32)
     sparse_size = len(nonzero) * (4 + np.dtype(index_dtype).itemsize)
-    base = dict(componentType=FLOAT, count=int(flat.size), type="SCALAR")
-    if len(nonzero) and sparse_size < dense_size:
+    base = dict(componentType=FLOAT, count=int(count), type="SCALAR")
+    if len(nonzero) and sparse_size < count * 4:
         indices = add_view(nonzero.astype(index_dtype).tobytes())
-        values = add_view(flat[nonzero].tobytes())
+        values = add_view(stacked[row, part, local].astype(np.float32).tobytes())
         return dict(base, sparse={"count": int(len(nonzero)),
                                   "indices": {"bufferView": indices, "componentType": index_type},
                                   "values": {"bufferView": values}})
-    return dict(base, bufferView=add_view(flat.tobytes()))
+    dense = np.zeros((keys, parts, width), dtype=np.float32)
+    dense[:, :, used] = stacked
+    return dict(base, bufferView=add_view(dense.reshape(-1).tobytes()))
 
 
 def _align(blob: bytearray) -> None:

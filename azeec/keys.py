@@ -37,12 +37,12 @@ def _f32(t: float) -> float:
     return float(np.float32(t))
 
 
-def curve_key_times(curve: MorphCurve, tolerance: float = TOLERANCE) -> list[float]:
+def curve_key_times(curve: MorphCurve, tolerance: float = TOLERANCE) -> np.ndarray:
     """Key times so Hermite segments follow the curve within tolerance: its
     knots and kinks, then midpoints where a segment is off, level by level
     (all segments of a level in one vectorised evaluation)."""
     knots = curve.knots()
-    edges = np.unique(np.array([_f32(t) for t in set(knots) | set(curve.kinks(knots))]))
+    edges = np.unique(np.concatenate([knots, curve.kinks(knots)]).astype(np.float32).astype(np.float64))
     keys = [edges]
     a, b = edges[:-1], edges[1:]
     for depth in range(MAX_DEPTH + 1):
@@ -61,15 +61,14 @@ def curve_key_times(curve: MorphCurve, tolerance: float = TOLERANCE) -> list[flo
         a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
         order = np.argsort(a, kind="stable")
         a, b = a[order], b[order]
-    return np.unique(np.concatenate(keys)).tolist()
+    return np.unique(np.concatenate(keys))
 
 
 def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
     morphs = tuple(timeline.curves)
-    times = {_f32(0.0), _f32(timeline.duration)}
-    for curve in timeline.curves.values():
-        times.update(curve_key_times(curve, tolerance))
-    t = np.array(sorted(times), dtype=np.float64)
+    times = [np.array([0.0, _f32(timeline.duration)])]
+    times += [curve_key_times(curve, tolerance) for curve in timeline.curves.values()]
+    t = np.unique(np.concatenate(times))
     values, ins, outs = (np.zeros((len(t), len(morphs))) for _ in range(3))
     for j, morph in enumerate(morphs):
         curve = timeline.curves[morph]

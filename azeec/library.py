@@ -99,10 +99,8 @@ def builtin_library() -> Library:
 
 
 def _read(path: Path) -> str:
-    try:
-        return Path(path).read_text("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CompileError(error("E301", f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}")) from None
+    from .limits import read_text
+    return read_text(path)
 
 
 def _add_rules(lib: Library, text: str, file: str) -> None:
@@ -175,15 +173,21 @@ def _add_signs(lib: Library, text: str, file: str) -> None:
     if not isinstance(signs, dict):
         raise CompileError(error("E403", "the lexicon needs a [signs] table", Span(file, 1, 1)))
     lines = text.splitlines()
+    problems: list[Diagnostic] = []
     for gloss, entry in signs.items():
         meaning = ""
         if isinstance(entry, dict):
             meaning = str(entry.get("meaning", ""))
             entry = entry.get("duration")
         if isinstance(entry, bool) or not isinstance(entry, (int, float)) or not 0 < entry <= 60:
-            raise CompileError(error("E403", f"sign {gloss!r} needs a duration in seconds between 0 and 60",
-                                     Span(file, _line_of(lines, gloss), 1)))
+            line = _line_of(lines, gloss)
+            column = len(lines[line - 1]) - len(lines[line - 1].lstrip()) + 1 if lines else 1
+            problems.append(error("E403", f"sign {gloss!r} needs a duration in seconds between 0 and 60",
+                                  Span(file, line, column), hint=f"write {gloss} = 0.8"))
+            continue
         lib.signs[gloss] = Sign(gloss, float(entry), file, meaning)
+    if problems:
+        raise CompileError(problems)
 
 
 def _line_of(lines: list[str], key: str) -> int:

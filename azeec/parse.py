@@ -15,6 +15,7 @@ from lark.indenter import DedentError, Indenter
 
 from . import syntax as ast
 from .diagnostics import CompileError, Span, error
+from .limits import MAX_NESTING
 
 NATIVE_OPERATORS = ("azop", "sync", "key", "cstr", "morph", "nothing")
 
@@ -217,7 +218,22 @@ def parse(text: str, file: str, notation: str = "auto") -> ast.Module:
         utterances = [_vertical_to_ast(i, file) for i in items]
     else:
         raise ValueError(notation)
+    for utterance in utterances:
+        _check_depth(utterance)
     return ast.Module(file, notation, tuple(utterances))
+
+
+def _check_depth(expr: ast.Expr) -> None:
+    """E007 beyond MAX_NESTING levels (iteratively: the point is deep trees)."""
+    stack = [(expr, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_NESTING:
+            raise CompileError(error(
+                "E007", f"this expression nests more than {MAX_NESTING:,} levels deep", node.span,
+                hint="split it into several utterances or rules; docs/diagnostics.md lists azeec's limits"))
+        if isinstance(node, ast.Apply):
+            stack.extend((a.value, depth + 1) for a in node.args)
 
 
 def parse_definitions(text: str, file: str) -> list[ast.Definition]:

@@ -33,8 +33,19 @@ class Fragment:
     def shifted(self, dt: float, scale: float = 1.0, pivot: float = 0.0) -> "Fragment":
         def at(t: float) -> float:
             return pivot + (t - pivot) * scale + dt
-        blocks = tuple(replace(b, start=at(b.start), end=at(b.end)) for b in self.blocks)
+        if dt == 0.0 and scale == 1.0:
+            return self
+        blocks = tuple(_retimed(b, start=at(b.start), end=at(b.end)) for b in self.blocks)
         return Fragment(blocks, at(self.start), at(self.end))
+
+
+def _retimed(block: Block, **changes) -> Block:
+    """dataclasses.replace without re-running __init__: blocks are moved many
+    times while syncs nest, and long utterances have thousands."""
+    new = object.__new__(Block)
+    new.__dict__.update(block.__dict__)
+    new.__dict__.update(changes)
+    return new
 
 
 @dataclass(frozen=True)
@@ -76,6 +87,7 @@ class Resolver:
         self.default_sign_duration = default_sign_duration
         self.diagnostics: list[Diagnostic] = []
         self._warned_manual: set[str] = set()
+        self._closed: dict[int, tuple[ast.Apply, Constraints]] = {}
 
     # -- entry point -------------------------------------------------------
     def resolve(self, module: ast.Module, rest: float = 0.5, gap: float | None = None) -> Score:
@@ -231,6 +243,18 @@ class Resolver:
         return Constraints((MorphConstraint(canonical, weight, ident.name, expr.span),))
 
     def _native_cstr(self, expr: ast.Apply, env, ctx) -> Constraints:
+        """Constraints; those written without ^references are the same at every
+        application of their rule, so they are worked out once."""
+        key = id(expr)
+        cached = self._closed.get(key)
+        if cached is not None and cached[0] is expr:
+            return cached[1]
+        value = self._constraints(expr, env, ctx)
+        if _closed(expr):
+            self._closed[key] = (expr, value)
+        return value
+
+    def _constraints(self, expr: ast.Apply, env, ctx) -> Constraints:
         morphs: list[MorphConstraint] = []
         manual: list[str] = []
         for arg in expr.args:
@@ -324,7 +348,7 @@ class Resolver:
             fragment = self._place(fragment, timing, placed, label)
             placed[label] = previous = fragment
             extents.append(fragment)
-            blocks += [replace(b, label=f"{b.label}.{label}" if b.label else label) for b in fragment.blocks]
+            blocks += [_retimed(b, label=f"{b.label}.{label}" if b.label else label) for b in fragment.blocks]
         if not extents:
             return EMPTY
         start = min(f.start for f in extents)
@@ -416,6 +440,18 @@ class Resolver:
         if isinstance(expr, ast.Ref):
             found = f"{found} (a {type(value).__name__.lower()})"
         raise CompileError(error("E105", f"{what} must be a score (a sign or a rule), found {found}", expr.span))
+
+
+def _closed(expr: ast.Expr) -> bool:
+    """No ^reference anywhere inside (so its value cannot depend on the application)."""
+    stack = [expr]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, ast.Ref):
+            return False
+        if isinstance(node, ast.Apply):
+            stack.extend(a.value for a in node.args)
+    return True
 
 
 NATIVES = frozenset({"morph", "cstr", "key", "sync", "azop", "nothing"})

@@ -69,7 +69,9 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
 
 
 def _moves(curve: MorphCurve) -> bool:
-    return bool(np.any(np.abs(curve.value(_samples(curve))) > 1e-9))
+    """Something can lift the morph above neutral: a positive contribution of
+    its own, or a negative one to its antagonist."""
+    return any(c.weight > 0 for c in curve.own) or any(c.weight < 0 for c in curve.borrowed)
 
 
 def _stretches(mask: np.ndarray):
@@ -92,6 +94,8 @@ def _names(contributions) -> str:
 
 def clamp_warnings(curve: MorphCurve) -> list[Diagnostic]:
     """One warning per stretch of time where the combination leaves the morph's range."""
+    if not curve.may_leave_range():
+        return []
     t = _samples(curve)
     raw, _ = curve.raw(t)
     out = (raw > curve.high + 1e-9) | (raw < curve.low - 1e-9)
