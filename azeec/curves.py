@@ -82,11 +82,7 @@ class Envelope:
 
     def eval(self, t: np.ndarray, side: float = 1.0):
         """Value and one-sided slope (side +1: right, -1: left) at sorted times t."""
-        t = np.asarray(t, dtype=float)
-        value, slope = np.zeros_like(t), np.zeros_like(t)
-        lo, hi, v, s = self.eval_slice(t, side)
-        value[lo:hi], slope[lo:hi] = v, s
-        return value, slope
+        return _widen(t, self.eval_slice, side)
 
     def knots(self) -> list[float]:
         return [t for r in self.ramps for t in (r.t0, r.t1)]
@@ -117,11 +113,16 @@ class Contribution:
         return lo, hi, np.clip(np.abs(v) / w, 0.0, 1.0), np.sign(v) * s / w
 
     def presence(self, t: np.ndarray, side: float = 1.0):
-        t = np.asarray(t, dtype=float)
-        p, ps = np.zeros_like(t), np.zeros_like(t)
-        lo, hi, a, b = self.presence_slice(t, side)
-        p[lo:hi], ps[lo:hi] = a, b
-        return p, ps
+        return _widen(t, self.presence_slice, side)
+
+
+def _widen(t, sliced, side: float):
+    """A sliced evaluation spread over all of t, zero outside the slice."""
+    t = np.asarray(t, dtype=float)
+    value, slope = np.zeros_like(t), np.zeros_like(t)
+    lo, hi, v, s = sliced(t, side)
+    value[lo:hi], slope[lo:hi] = v, s
+    return value, slope
 
 
 POLICIES = ("sum", "max", "priority")
