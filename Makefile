@@ -51,5 +51,16 @@ sheet: setup
 	$(PY) -m pip install -q -e '.[render]'
 	$(PY) tools/sheet.py --out $(OUT)/sheet
 
+# Benchmarks: latency, scaling, output size, the Blender route (prints a table, writes out/bench/results.json)
+bench: setup
+	$(PY) bench/run_all.py
+
+# A long fuzzing run (the test suite runs a short one); prints how many cases it tried
+fuzz: setup
+	@mkdir -p $(OUT)
+	AZEEC_FUZZ_EXAMPLES=$${AZEEC_FUZZ_EXAMPLES:-20000} AZEEC_FULL_LIMITS=1 AZEEC_FUZZ_REPORT=$(OUT)/fuzz.txt \
+	  $(PY) -m pytest -q -s -p no:cacheprovider tests/test_fuzz.py tests/test_safety.py
+	@cat $(OUT)/fuzz.txt
+
 clean:
 	rm -rf $(OUT) .pytest_cache

@@ -43,7 +43,16 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
     sources = sources if sources is not None else Sources()
     sources.add(file, text)
     result = Result()
-    library = load_library(list(options.lexicons), list(options.rules))
+    try:
+        library = load_library(list(options.lexicons), list(options.rules))
+    except CompileError as exc:   # quote the user's lexicon/rules lines under their errors
+        for path in (*options.lexicons, *options.rules):
+            if any(d.span and d.span.file == str(path) for d in exc.diagnostics):
+                try:
+                    sources.add(str(path), Path(path).read_text("utf-8", errors="replace"))
+                except OSError:
+                    pass
+        raise
     if options.combine is not None:
         from .library import _read, set_combine
         set_combine(library, _read(options.combine), str(options.combine))

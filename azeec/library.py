@@ -160,8 +160,12 @@ def _toml(text: str, file: str) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        line = getattr(exc, "lineno", 1) or 1
-        col = getattr(exc, "colno", 1) or 1
+        line = getattr(exc, "lineno", None)
+        col = getattr(exc, "colno", None)
+        if line is None:   # Python < 3.14: the position is only in the message
+            import re
+            found = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
+            line, col = (int(found[1]), int(found[2])) if found else (1, 1)
         raise CompileError(error("E403", f"malformed TOML: {str(exc).split(' (at')[0]}", Span(file, line, col))) from None
 
 

@@ -41,6 +41,8 @@ def run_deep(fn, *args, **kwargs):
     try:
         worker = threading.Thread(target=body, name="azeec-compile", daemon=True)
         worker.start()
+    except RuntimeError:   # no address space for the stack (ulimit -v): run here
+        return fn(*args, **kwargs)
     finally:
         threading.stack_size(previous)
     while worker.is_alive():
@@ -74,3 +76,11 @@ def read_text(path, what: str = "") -> str:
         column = len(before[before.rfind(b"\n") + 1:].decode("utf-8", "replace")) + 1
         raise CompileError(error("E302", f"{label} is not UTF-8 text (byte {exc.start})",
                                  Span(str(path), line, column), hint="save the file as UTF-8")) from None
+
+# Each sync moves the blocks of the scores inside it, so rules that each add a
+# block, nested n deep, cost n*n/2 moves (E116 beyond this budget, ~10 s).
+MAX_PLACEMENTS = 1_000_000
+
+# Times are float32 seconds in the file: up to 2**18 s (about 3 days) they keep
+# a resolution finer than a 60 fps frame (1/64 s); 1e308 s would be infinite (E117).
+MAX_DURATION = float(2 ** 18)

@@ -216,6 +216,11 @@ def parse(text: str, file: str, notation: str = "auto") -> ast.Module:
         tree = _run(text, file, notation)
         items = _Vertical(file).transform(tree)
         utterances = [_vertical_to_ast(i, file) for i in items]
+        stray = [u for u in utterances if isinstance(u, ast.Arg)]
+        if stray:
+            raise CompileError([error(
+                "E010", f"the named argument '{u.name} is not under a rule or operator", u.span,
+                hint="indent it under the rule it belongs to") for u in stray])
     else:
         raise ValueError(notation)
     for utterance in utterances:

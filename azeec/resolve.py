@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 
 from . import syntax as ast
 from .diagnostics import CompileError, Diagnostic, Span, did_you_mean, error, warning
+from .limits import MAX_DURATION, MAX_PLACEMENTS
 from .library import DEFAULT_SIGN_DURATION, Library, Rule
 from .morphset import MorphSet
 from .score import Block, MorphConstraint, Motion, Score
@@ -88,6 +89,7 @@ class Resolver:
         self.diagnostics: list[Diagnostic] = []
         self._warned_manual: set[str] = set()
         self._closed: dict[int, tuple[ast.Apply, Constraints]] = {}
+        self._placements = 0   # blocks moved by syncs: bounded (E116), nested syncs move the same blocks again
 
     # -- entry point -------------------------------------------------------
     def resolve(self, module: ast.Module, rest: float = 0.5, gap: float | None = None) -> Score:
@@ -100,7 +102,9 @@ class Resolver:
             ctx = _Context("<utterance>", utterance.span, ())
             try:
                 value = self.evaluate(utterance, {}, ctx)
-                fragments.append(self._expect_score(value, utterance, "an utterance"))
+                fragment = self._expect_score(value, utterance, "an utterance")
+                _check_times(fragment, utterance.span)
+                fragments.append(fragment)
             except CompileError as exc:
                 errors += exc.diagnostics
         errors += [d for d in self.diagnostics if d.is_error]
@@ -115,6 +119,10 @@ class Resolver:
             extents.append((placed.start, placed.end))
             cursor = placed.end + gap
         duration = (extents[-1][1] + rest) if extents else 0.0
+        if not duration <= MAX_DURATION:
+            raise CompileError(error("E117", f"the animation would last {duration:.6g} s, longer than azeec's limit of "
+                                     f"{MAX_DURATION:g} s", Span(module.file, 1, 1),
+                                     hint="split the utterances into several files"))
         blocks.sort(key=lambda b: (b.start, b.end, b.kind, b.label, b.defined_at))
         return Score(tuple(blocks), duration, tuple(extents), tuple(self.diagnostics))
 
@@ -339,13 +347,19 @@ class Resolver:
         extents: list[Fragment] = []
         blocks: list[Block] = []
         for label, value_expr, label_span, timing in parts:
-            fragment = self._expect_score(self.evaluate(value_expr, env, ctx), value_expr, f"block {label}")
+            fragment = self._expect_score(self.evaluate(value_expr, env, ctx), value_expr, f"block {label}", env)
             if not fragment.blocks:
                 # an empty score (`nothing`) takes no time: boundaries that name it
                 # mean the block before it
                 placed[label] = previous if previous is not None else EMPTY
                 continue
             fragment = self._place(fragment, timing, placed, label)
+            self._placements += len(fragment.blocks)
+            if self._placements > MAX_PLACEMENTS:
+                raise CompileError(error(
+                    "E116", f"this input expands into too much work: more than {MAX_PLACEMENTS:,} block "
+                    "placements in nested syncs", ctx.origin,
+                    hint="nest fewer rules inside each other; docs/diagnostics.md lists azeec's limits"))
             placed[label] = previous = fragment
             extents.append(fragment)
             blocks += [_retimed(b, label=f"{b.label}.{label}" if b.label else label) for b in fragment.blocks]
@@ -433,13 +447,31 @@ class Resolver:
                                  expr.span))
 
     # -- helpers -----------------------------------------------------------
-    def _expect_score(self, value, expr: ast.Expr, what: str) -> Fragment:
+    def _expect_score(self, value, expr: ast.Expr, what: str, env: dict[str, Bound] | None = None) -> Fragment:
         if isinstance(value, Fragment):
             return value
         found = ast.describe(expr)
+        bound = (env or {}).get(expr.name) if isinstance(expr, ast.Ref) else None
+        if bound is not None and bound.expr.span.file in self.user_files:
+            # the value came from the user's argument: point there, not into the template
+            raise CompileError(error("E105", f"{ast.describe(bound.expr)} is given where a score (a sign or a rule) "
+                                     f"is expected", bound.expr.span,
+                                     notes=(f"it is used as {what} at {expr.span}",)))
         if isinstance(expr, ast.Ref):
             found = f"{found} (a {type(value).__name__.lower()})"
         raise CompileError(error("E105", f"{what} must be a score (a sign or a rule), found {found}", expr.span))
+
+
+def _check_times(fragment: Fragment, span: Span) -> None:
+    """E117: times must stay finite and within MAX_DURATION (float32 in the file)."""
+    import math
+    times = [fragment.start, fragment.end] + [t for b in fragment.blocks for t in (b.start, b.end)]
+    bad = next((t for t in times if not (math.isfinite(t) and abs(t) <= MAX_DURATION)), None)
+    if bad is not None or not fragment.end - fragment.start <= MAX_DURATION:
+        shown = bad if bad is not None else fragment.end - fragment.start
+        raise CompileError(error("E117", f"this utterance reaches a time of {shown:.6g} s, beyond azeec's limit of "
+                                 f"{MAX_DURATION:g} s", span,
+                                 hint="durations and offsets are in seconds; check for a very large number"))
 
 
 def _closed(expr: ast.Expr) -> bool:

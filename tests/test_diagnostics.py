@@ -1,0 +1,228 @@
+"""Every diagnostic code: an input that causes it, its span, and its place in
+docs/diagnostics.md."""
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+import struct
+import sys
+from pathlib import Path
+
+import pytest
+
+from azeec.cli import main
+from azeec.diagnostics import CompileError
+
+ROOT = Path(__file__).resolve().parent.parent
+CODE = re.compile(r"\b([EW]\d{3})\b")
+LINE = re.compile(r"^(?P<where>\S.*?:\d+:\d+|azeec): (?P<sev>error|warning)\[(?P<code>[EW]\d{3})\]: (?P<msg>.*)$", re.M)
+
+CSTR = "key(1, cstr(morph('AU12, .5)))"
+RULES_CYCLE = "ping\nazop\n 'sig\n 'nodefault\n :pong\n  ^sig\npong\nazop\n 'sig\n 'nodefault\n :ping\n  ^sig\n"
+
+
+def cli(*args: str) -> tuple[int, str]:
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:
+            code = exc.code
+    return code, err.getvalue()
+
+
+def glb(doc_json: bytes, blob: bytes = b"", declared: int | None = None) -> bytes:
+    doc_json += b" " * (-len(doc_json) % 4)
+    body = struct.pack("<II", len(doc_json), 0x4E4F534A) + doc_json
+    if blob:
+        body += struct.pack("<II", len(blob), 0x004E4942) + blob
+    return struct.pack("<4sII", b"glTF", 2, declared if declared is not None else 12 + len(body)) + body
+
+
+# code -> (source, extra files {name: text or bytes}, extra CLI options, command, expected line:col or None)
+CASES = {
+    "E001": ("big-threatening(hot(),, )\n", {}, [], "check", "1:23"),
+    "E002": ("with-surprise(hot()\n", {}, [], "check", "1:20"),
+    "E003": (":big-threatening\n    :hot\n  :hot\n", {}, [], "check", "3:1"),
+    "E004": ("1\n :hot\n", {}, [], "check", "2:2"),
+    "E005": ("sync\n 'A\n  :hot\n  :hot\n", {}, [], "check", "2:2"),
+    "E006": ("hot()\n", {"r.azee": "azop\n 'x\n"}, ["--rules", "r.azee"], "check", "1:1"),
+    "E010": ("'x\n  :hot\n", {}, [], "check", "1:1"),
+    "E007": ("sync('A, " * 10_001 + "hot()" + ")" * 10_001 + "\n", {}, [], "check", None),
+    "E101": ("big-threatning(hot())\n", {}, [], "check", "1:1"),
+    "E102": ("big-threatening()\n", {}, [], "check", "1:1"),
+    "E103": ("big-threatening(hot(), sug: hot())\n", {}, [], "check", "1:24"),
+    "E104": ("big-threatening(hot(), hot())\n", {}, [], "check", "1:24"),
+    "E105": ("big-threatening(2)\n", {}, [], "check", "1:17"),
+    "E106": ("key(1, cstr(morph('AU121, .5)))\n", {}, [], "check", "1:19"),
+    "E107": ("hot()\n", {"r.azee": RULES_CYCLE}, ["--rules", "r.azee"], "check", None),
+    "E108": ("^x\n", {}, [], "check", "1:1"),
+    "E109": ("sync(hot())\n", {}, [], "check", "1:6"),
+    "E110": ("big-threatening(sig: hot(), sig: hot())\n", {}, [], "check", "1:29"),
+    "E111": ("key(1, cstr(morph('AU12, 5)))\n", {}, [], "check", "1:26"),
+    "E112": ("hot(1)\n", {}, [], "check", "1:5"),
+    "E113": ("key(1, cstr(morph()))\n", {}, [], "check", "1:13"),
+    "E114": ("key(1, 'motion, 'wobble, cstr(morph('AU12, .5)))\n", {}, [], "check", "1:17"),
+    "E115": ("azop('x, hot())\n", {}, [], "check", "1:1"),
+    "E117": ("key(1e308, cstr(morph('AU12, .5)))\n", {}, [], "check", "1:1"),
+    "E301": (None, {}, [], "check", None),
+    "E302": (b"hot()\n\xff\n", {}, [], "check", "2:1"),
+    "E303": ("hot()\n", {}, ["-o", "{src}"], "compile", None),
+    "E304": ("hot()\n", {"blocker": "x"}, ["-o", "blocker/out.glb"], "compile", None),
+    "E310": ("hot()\n", {}, ["--profile", "no-such-profile"], "compile", None),
+    "E311": ("hot()\n", {}, ["--profile-file", "missing.toml"], "compile", None),
+    "E312": ("hot()\n", {"p.toml": "[[[\n"}, ["--profile-file", "p.toml"], "compile", None),
+    "E402": ("hot()\n", {"r.azee": "thing\nazop\n"}, ["--rules", "r.azee"], "check", "2:1"),
+    "E403": ("hot()\n", {"l.toml": "[signs]\nhot = 0\n"}, ["--lexicon", "l.toml"], "check", "2:1"),
+    "E404": ("hot()\n", {"c.toml": "group = 3\n"}, ["--combine", "c.toml"], "compile", None),
+    "E501": ("hot()\n", {"a.glb": b"not a gltf"}, ["--avatar", "a.glb"], "compile", None),
+    "E502": ("hot()\n", {"a.gltf": b'{"asset":{"version":"2.0"},"buffers":[{"uri":"/etc/passwd","byteLength":4}]}'},
+             ["--avatar", "a.gltf"], "compile", None),
+    "E503": ("hot()\n", {"a.glb": glb(b'{"asset":{"version":"2.0"}}', declared=999)}, ["--avatar", "a.glb"],
+             "compile", None),
+    "E504": ("hot()\n", {"a.glb": glb(b'{"asset":{"version":"2.0"},"buffers":[{"byteLength":8}],'
+                                      b'"bufferViews":[{"buffer":0,"byteOffset":4,"byteLength":64}]}', b"\0" * 8)},
+             ["--avatar", "a.glb"], "compile", None),
+    "W101": ("big-threatening(gloubiboulga())\n", {}, [], "check", "1:17"),
+    "W102": ("key(1, cstr(place(), morph('AU12, .5)))\n", {}, [], "check", "1:1"),
+    "W201": ("key(1, cstr(morph('AU12, 1), morph('AU12, 1)))\n", {}, [], "check", None),
+}
+
+
+@pytest.mark.parametrize("code", sorted(CASES))
+def test_each_code(tmp_path, monkeypatch, code):
+    source, files, options, command, where = CASES[code]
+    monkeypatch.chdir(tmp_path)
+    src = tmp_path / "u.azee"
+    if source is not None:
+        src.write_bytes(source if isinstance(source, bytes) else source.encode())
+    for name, body in files.items():
+        (tmp_path / name).write_bytes(body if isinstance(body, bytes) else body.encode())
+    options = [o.replace("{src}", str(src)) for o in options]
+    out = ["-o", str(tmp_path / "u.glb")] if command == "compile" and "-o" not in options else []
+    status, stderr = cli(command, src, *out, *options)
+    found = [m for m in LINE.finditer(stderr) if m["code"] == code]
+    assert found, f"no {code} in:\n{stderr}"
+    assert "Traceback" not in stderr
+    if code.startswith("E"):
+        assert status == {"E303": 2, "E304": 3}.get(code, 1), stderr
+        assert not (tmp_path / "u.glb").exists()
+    else:
+        assert status == 0, stderr
+    if where is not None:
+        assert found[0]["where"] == f"{src}:{where}" or found[0]["where"].endswith(f":{where}"), stderr
+
+
+def test_e008_file_too_large(tmp_path):
+    from azeec.limits import MAX_FILE_BYTES
+    src = tmp_path / "big.azee"
+    src.write_bytes(b"hot()\n" * (MAX_FILE_BYTES // 6 + 1))
+    status, stderr = cli("check", src)
+    assert status == 1 and f"{src}:1:1: error[E008]" in stderr
+
+
+def test_e009_out_of_memory_is_a_diagnostic(tmp_path, monkeypatch):
+    import azeec.compiler
+
+    def boom(*args, **kwargs):
+        raise MemoryError
+    monkeypatch.setattr(azeec.compiler, "compile_file", boom)
+    src = tmp_path / "u.azee"
+    src.write_text("hot()\n")
+    status, stderr = cli("check", src)
+    assert status == 1 and "azeec: error[E009]" in stderr and "Traceback" not in stderr
+
+
+def test_e116_expansion_budget(tmp_path, monkeypatch):
+    import azeec.resolve
+    monkeypatch.setattr(azeec.resolve, "MAX_PLACEMENTS", 50)
+    src = tmp_path / "u.azee"
+    src.write_text("big-threatening(" * 40 + "hot()" + ")" * 40 + "\n")
+    status, stderr = cli("check", src)
+    assert status == 1 and f"{src}:1:" in stderr and "error[E116]" in stderr
+
+
+def test_e305_plot_without_matplotlib(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "azeec.plot", None)
+    src = tmp_path / "u.azee"
+    src.write_text("big-threatening(hot())\n")
+    status, stderr = cli("plot", src, "-o", tmp_path / "u.png")
+    assert status == 3 and "error[E305]" in stderr
+
+
+def test_e401_and_e405_malformed_builtin_data():
+    from azeec.library import Library, _add_motions
+    from azeec.morphset import parse_morphset
+    with pytest.raises(CompileError) as info:
+        parse_morphset("[[morph]]\nid = 'AU1'\n", "morphsets/x.toml")
+    assert info.value.diagnostics[0].code == "E401"
+    with pytest.raises(CompileError) as info:
+        _add_motions(Library(), "[motion.default]\nkind = 'wobble'\n", "templates/motion.toml")
+    assert info.value.diagnostics[0].code == "E405"
+
+
+def test_several_errors_in_one_run(tmp_path):
+    src = tmp_path / "u.azee"
+    src.write_text("big-threatning(hot())\nbig-threatening(hot(), sug: hot(), hot())\n"
+                   "key(1, cstr(morph('AU121, .5)))\n")
+    status, stderr = cli("check", src)
+    codes = [m["code"] for m in LINE.finditer(stderr)]
+    assert status == 1 and {"E101", "E103", "E104", "E106"} <= set(codes), stderr
+
+
+def test_lexicon_errors_carry_line_and_column_and_all_are_reported(tmp_path):
+    lex = tmp_path / "l.toml"
+    lex.write_text("[signs]\n  hot = 0\nmaison = 1.0\n  cold = -1\n")
+    src = tmp_path / "u.azee"
+    src.write_text("hot()\n")
+    status, stderr = cli("check", src, "--lexicon", lex)
+    assert status == 1
+    assert f"{lex}:2:3: error[E403]" in stderr and f"{lex}:4:3: error[E403]" in stderr
+    lex.write_text("[signs]\nhot = \n")
+    status, stderr = cli("check", src, "--lexicon", lex)
+    assert status == 1 and re.search(rf"{re.escape(str(lex))}:2:\d+: error\[E403\]: malformed TOML", stderr)
+
+
+def test_hints_name_the_nearest_candidates(tmp_path):
+    src = tmp_path / "u.azee"
+    src.write_text("big-threatning(hot())\nbig-threatening(sog: hot())\nkey(1, cstr(morph('AU121, .5)))\n")
+    _, stderr = cli("check", src)
+    assert "did you mean big-threatening" in stderr
+    assert "did you mean sig" in stderr or "expected big-threatening(sig)" in stderr
+    assert "'AU12" in stderr
+
+
+def _codes_in(paths) -> set[str]:
+    found = set()
+    for path in paths:
+        for line in path.read_text("utf-8").splitlines():
+            if re.search(r"""(error|warning)\(\s*["']|\[[EW]\d{3}\]|["'][EW]\d{3}["']""", line):
+                found |= set(CODE.findall(line))
+    return found
+
+
+def test_every_code_is_documented_and_every_documented_code_exists():
+    source = _codes_in(sorted((ROOT / "azeec").glob("*.py")))
+    doc = ROOT / "docs" / "diagnostics.md"
+    documented = set(re.findall(r"^### ([EW]\d{3})\b", doc.read_text("utf-8"), re.M))
+    assert source - documented == set(), f"codes missing from docs/diagnostics.md: {sorted(source - documented)}"
+    assert documented - source == set(), f"documented codes no longer used: {sorted(documented - source)}"
+
+
+def test_every_code_is_tested_somewhere():
+    source = _codes_in(sorted((ROOT / "azeec").glob("*.py")))
+    tests = "\n".join(p.read_text("utf-8") for p in (ROOT / "tests").glob("test_*.py"))
+    untested = {c for c in source if c not in CASES and not re.search(rf"\b{c}\b", tests.replace(
+        "test_diagnostics.py", ""))}
+    assert untested == set(), f"codes no test mentions: {sorted(untested)}"
+
+
+def test_w302_target_weight_passes_one(tmp_path):
+    sys.path.insert(0, str(ROOT / "tests" / "avatars"))
+    import builders
+    avatar = builders.arkit_multimesh(tmp_path / "a.glb")
+    src = tmp_path / "u.azee"
+    src.write_text("key(1, cstr(morph('AU12, 1), morph('AU13, 1)))\n")
+    status, stderr = cli("compile", src, "-o", tmp_path / "u.glb", "--avatar", avatar)
+    assert status == 0 and "warning[W302]" in stderr, stderr
