@@ -60,8 +60,8 @@ def bind(avatar: Avatar, keyframes: Keyframes, profile: str | None = None, profi
         if plan.coverage[m].quality != MISSING:
             continue
         rules = (uses or {}).get(m) or []
-        by = f"; used by {', '.join(rules)}" if rules else ""
-        diagnostics.append(warning("W301", f"the avatar has no morph target for {m} (profile {used}){by}; "
+        by = f"; used by {', '.join(rules[:5])}{' and more' if len(rules) > 5 else ''}" if rules else ""
+        diagnostics.append(warning("W301", f"{avatar.source} has no morph target for {m} (profile {used}){by}; "
                                    "it will not move",
                                    hint="map it in a --profile-file (see docs/avatars.md)"))
     return bindings, diagnostics

@@ -40,11 +40,26 @@ class _AzeeIndenter(Indenter):
 
 @functools.cache
 def _parser(notation: str) -> Lark:
+    """The LALR parser; its tables are cached beside the templates' (azeec.cache),
+    keyed by the grammar's text, since building them costs more than a parse."""
+    from . import cache
+
     text = resources.files("azeec.grammar").joinpath(f"{notation}.lark").read_text("utf-8")
     options = dict(parser="lalr", propagate_positions=True, maybe_placeholders=False)
     if notation == "vertical":
         options["postlex"] = _AzeeIndenter()
-    return Lark(text, **options)
+    folder = cache.folder()
+    if folder is not None:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            options["cache"] = str(folder / f"{cache.key('grammar-' + notation, text)}.lark")
+        except OSError:
+            pass
+    try:
+        return Lark(text, **options)
+    except OSError:   # an unwritable cache is no reason to fail
+        options.pop("cache", None)
+        return Lark(text, **options)
 
 
 def _span(file: str, item) -> Span:

@@ -88,8 +88,12 @@ def _samples(curve: MorphCurve, per_interval: int = 16) -> np.ndarray:
     return np.unique(curve.grid(knots, per_interval).reshape(-1))
 
 
-def _names(contributions) -> str:
-    return ", ".join(f"{c.rule} ({c.origin})" for c in contributions) or "?"
+def _names(contributions, most: int = 5) -> str:
+    """The rules involved, the first few by name (deep nesting can involve thousands)."""
+    named = [f"{c.rule} ({c.origin})" for c in contributions[:most]]
+    if len(contributions) > most:
+        named.append(f"and {len(contributions) - most} more")
+    return ", ".join(named) or "?"
 
 
 def clamp_warnings(curve: MorphCurve) -> list[Diagnostic]:
