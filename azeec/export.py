@@ -12,7 +12,6 @@ and tongue meshes move together. The avatar's JSON is copied as it is; only
 """
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,9 +105,15 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
     """The avatar's document, untouched, plus one animation: one weights channel per bound node."""
     from .avatar import glb_bytes
 
-    doc = copy.deepcopy(avatar.gltf)
+    # The avatar's own objects are shared, never changed: only the lists that
+    # grow are copied, and the objects that change (asset, buffer) are new.
+    doc = dict(avatar.gltf)
+    for key in ("bufferViews", "accessors", "animations"):
+        if key in doc:
+            doc[key] = list(doc[key])
+    doc["asset"] = dict(doc.get("asset") or {"version": "2.0"})
     blob = bytearray(avatar.blob)
-    asset = doc.setdefault("asset", {"version": "2.0"})
+    asset = doc["asset"]
     asset["generator"] = GENERATOR
     views = doc.setdefault("bufferViews", [])
     accessors = doc.setdefault("accessors", [])

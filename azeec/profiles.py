@@ -118,7 +118,20 @@ def load_profile_file(path: Path, morphset: MorphSet | None = None) -> Profile:
 
 
 def builtin_profiles(morphset: MorphSet | None = None) -> list[Profile]:
-    return [load_profile(n, morphset) for n in builtin_names()]
+    """Every shipped profile, parsed once and then read from azeec's cache
+    (keyed by the files' text)."""
+    from . import cache
+
+    if morphset is not None:
+        return [load_profile(n, morphset) for n in builtin_names()]
+    folder = data("morphsets").joinpath("profiles")
+    texts = [f"{n}\0" + folder.joinpath(f"{n}.toml").read_text("utf-8") for n in builtin_names()]
+    key = cache.key("profiles", data("morphsets").joinpath("azee94.toml").read_text("utf-8"), *texts)
+    profiles = cache.load(key)
+    if not isinstance(profiles, list):
+        profiles = [load_profile(n) for n in builtin_names()]
+        cache.store(key, profiles)
+    return profiles
 
 
 def parse_profile(text: str, source: str, morphset: MorphSet | None = None, user: bool = False) -> Profile:
