@@ -5,7 +5,6 @@ The codes are listed, with examples, in docs/diagnostics.md.
 """
 from __future__ import annotations
 
-import difflib
 import enum
 from dataclasses import dataclass, field
 
@@ -85,6 +84,8 @@ class Sources:
 
 def nearest(name: str, candidates, n: int = 3) -> list[str]:
     """The closest known names, for 'did you mean' hints."""
+    import difflib
+
     pool = sorted(set(candidates))
     close = difflib.get_close_matches(name, pool, n=n, cutoff=0.6)
     if not close:
