@@ -27,7 +27,12 @@ def _positive(text: str) -> float:
 
 
 def _non_negative(text: str) -> float:
-    value = _positive(text) if text.strip() not in ("0", "0.0") else 0.0
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, 0 or more, got {text!r}")
     return value
 
 
@@ -82,6 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("check", help="report diagnostics only")
     p.add_argument("inputs", type=Path, nargs="+")
+    schedule_options(p)
     source_options(p)
 
     p = sub.add_parser("avatar-check", help="which AZee morphs an avatar shows exactly, approximately or not")
@@ -204,7 +210,8 @@ def cmd_check(args) -> int:
     for path in args.inputs:
         sources = Sources()
         try:
-            result = compile_file(path, _options(args), sources, export=False)
+            result = compile_file(path, _options(args, link_gap=args.link_gap, combine=args.combine), sources,
+                                  export=False)
         except CompileError as exc:
             _report(exc.diagnostics, sources)
             status = EXIT_INPUT

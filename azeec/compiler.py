@@ -54,8 +54,8 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
                     pass
         raise
     if options.combine is not None:
-        from .library import _read, set_combine
-        set_combine(library, _read(options.combine), str(options.combine))
+        from .library import read_user_file, set_combine
+        set_combine(library, read_user_file(options.combine), str(options.combine))
     for name, body in library.sources.items():
         sources.add(name, body)
     morphset = load_morphset()

@@ -36,8 +36,6 @@ def _quintic(s):
 # Each ease maps s in [0, 1] to [0, 1] with f(0) = 0, f(1) = 1; (value, slope).
 EASES = {"linear": _linear, "cubic": _cubic, "sine": _sine, "quintic": _quintic}
 EASE_CODES = {name: i for i, name in enumerate(EASES)}
-# Eases that a cubic Hermite segment reproduces exactly.
-CUBIC_EXACT = frozenset({"linear", "cubic"})
 
 
 @dataclass(frozen=True)
@@ -148,14 +146,22 @@ def combine(contributions, t: np.ndarray, side: float, policy: str = "sum"):
             slope[lo:hi] += s
         return value, slope
     if policy == "max":
-        best = np.zeros_like(t)   # the winners' values just beside t, on the chosen side
-        for c in contributions:
-            lo, hi, v, s = c.envelope.eval_slice(t, side)
-            pv = c.envelope.eval(t[lo:hi] + side * EPS, side)[0]
-            better = pv > best[lo:hi]
-            value[lo:hi] = np.where(better, v, value[lo:hi])
-            slope[lo:hi] = np.where(better, s, slope[lo:hi])
-            best[lo:hi] = np.where(better, pv, best[lo:hi])
+        # the strongest raise plus the strongest pull below neutral (which an
+        # antagonist may take), so max never turns a negative weight into nothing
+        for sign in (1.0, -1.0):
+            v_best, s_best = np.zeros_like(t), np.zeros_like(t)
+            best = np.zeros_like(t)   # the winners' magnitudes just beside t, on the chosen side
+            for c in contributions:
+                if (c.weight > 0) != (sign > 0):
+                    continue
+                lo, hi, v, s = c.envelope.eval_slice(t, side)
+                pv = sign * c.envelope.eval(t[lo:hi] + side * EPS, side)[0]
+                better = pv > best[lo:hi]
+                v_best[lo:hi] = np.where(better, v, v_best[lo:hi])
+                s_best[lo:hi] = np.where(better, s, s_best[lo:hi])
+                best[lo:hi] = np.where(better, pv, best[lo:hi])
+            value += v_best
+            slope += s_best
         return value, slope
     if policy == "priority":
         mask = np.ones_like(t)

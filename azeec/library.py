@@ -5,12 +5,13 @@ All of it is data a linguist edits; this module only reads and checks it.
 """
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import syntax as ast
-from .diagnostics import CompileError, Diagnostic, Span, error
+from .diagnostics import CompileError, Diagnostic, Span, did_you_mean, error
 from .parse import NATIVE_OPERATORS, parse_definitions
 from .resources import data, data_files
 
@@ -61,9 +62,9 @@ def load_library(extra_lexicons: list[Path] = (), extra_rules: list[Path] = ()) 
     """The built-in templates, then the user's files on top."""
     lib = builtin_library()
     for path in extra_rules:
-        _add_rules(lib, _read(path), str(path))
+        _add_rules(lib, read_user_file(path), str(path))
     for path in extra_lexicons:
-        _add_signs(lib, _read(path), str(path))
+        _add_signs(lib, read_user_file(path), str(path))
     if extra_rules:
         check_cycles(lib)
     return lib
@@ -98,7 +99,7 @@ def builtin_library() -> Library:
     return lib
 
 
-def _read(path: Path) -> str:
+def read_user_file(path: Path) -> str:
     from .limits import read_text
     return read_text(path)
 
@@ -236,17 +237,33 @@ def set_combine(lib: Library, text: str, file: str) -> None:
             raise CompileError(error("E404", f"unknown combination policy {policy!r} for {key.replace('group:', '')}",
                                      Span(file, _line_of(lines, "default") if key == "default" else 1, 1),
                                      hint=f"expected one of {', '.join(POLICIES)}"))
+    from .morphset import load_morphset
+
+    morphset = load_morphset()
     by_morph: dict[str, str] = {}
     for name, group in groups.items():
-        for morph in group["morphs"]:
+        where = Span(file, _line_of(lines, f"[group.{name}]"), 1)
+        for written in group["morphs"]:
+            morph = morphset.canonical(written) if isinstance(written, str) else None
+            if morph is None:
+                close = morphset.suggestions(written) if isinstance(written, str) else []
+                raise CompileError(error("E404", f"group {name} lists {written!r}, which is not a morph", where,
+                                         hint=("did you mean " + " or ".join(close) + "?") if close
+                                         else "`azeec morphs` lists the morph ids"))
             if morph in by_morph:
                 raise CompileError(error("E404", f"morph {morph} is in two groups ({by_morph[morph]}, {name})",
-                                         Span(file, _line_of(lines, f"[group.{name}]"), 1)))
+                                         where))
             by_morph[morph] = name
     priority = doc.get("priority", {})
     if not isinstance(priority, dict) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in priority.values()):
-        raise CompileError(error("E404", "[priority] maps rule names to numbers", Span(file, 1, 1)))
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in priority.values()):
+        raise CompileError(error("E404", "[priority] maps rule names to finite numbers",
+                                 Span(file, _line_of(lines, "[priority]"), 1)))
+    for rule in priority:
+        if rule not in lib.rules:
+            raise CompileError(error("E404", f"[priority] names {rule}, which is not a rule",
+                                     Span(file, _line_of(lines, rule), 1),
+                                     hint=did_you_mean(rule, lib.rules) or "`azeec rules` lists the rules"))
     lib.combine = {"default": policies["default"],
                    "morphs": {m: policies[f"group:{g}"] for m, g in by_morph.items()},
                    "groups": by_morph, "priority": {k: float(v) for k, v in priority.items()}}

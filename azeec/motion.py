@@ -21,6 +21,9 @@ from .curves import EASES, Ramp
 from .score import Block
 
 KINDS = ("envelope", "bell", "oscillate", "alternate")
+# The shortest move azeec writes: a glTF key cannot hold a jump, and a face
+# cannot change in less than about a frame at 60 fps.
+MIN_PHASE = 1.0 / 60.0
 
 
 def f32(t: float) -> float:
@@ -37,8 +40,6 @@ class BlockMotion:
     apex_end: float
     ramps: dict[str, list[Ramp]] = field(default_factory=dict)
     weights: dict[str, float] = field(default_factory=dict)
-    linked_from: "BlockMotion | None" = None
-    linked_to: "BlockMotion | None" = None
 
     @property
     def start(self) -> float:
@@ -64,17 +65,20 @@ def check_template(name: str, template: dict) -> str | None:
             return f"motion template {name}: {key} must be a non-negative number"
     if not 0 < template.get("max_share", 0.4) <= 0.5:
         return f"motion template {name}: max_share must be in (0, 0.5]"
-    if template.get("period", 0.5) <= 0 or not 0 <= template.get("depth", 0.4) <= 1:
-        return f"motion template {name}: period must be > 0 and depth in [0, 1]"
+    if template.get("period", 0.5) < 0.05 or not 0 <= template.get("depth", 0.4) <= 1:
+        return f"motion template {name}: period must be at least 0.05 s and depth in [0, 1]"
     return None
 
 
 def block_motion(block: Block, template: dict) -> BlockMotion:
-    """The ramps of one face block under its motion template."""
+    """The ramps of one face block under its motion template; none for a block
+    too short to show (under two frames), which schedule reports."""
     kind = template.get("kind", "envelope")
     ease = template.get("ease", "cubic")
     start, end = f32(block.start), f32(block.end)
     duration = end - start
+    if duration < 2 * MIN_PHASE:
+        return BlockMotion(block, ease, start, end, weights=_weights(block))
     share = float(template.get("max_share", 0.4)) * duration
     onset = min(float(template.get("onset", 0.25)), share)
     offset = min(float(template.get("offset", 0.25)), share)
@@ -84,15 +88,15 @@ def block_motion(block: Block, template: dict) -> BlockMotion:
         offset = block.motion.offset if block.motion.offset is not None else offset
         if onset + offset > duration:
             onset, offset = (duration * onset / (onset + offset), duration * offset / (onset + offset))
+    onset, offset = max(onset, MIN_PHASE), max(offset, MIN_PHASE)
+    if onset + offset > duration:
+        onset = offset = 0.5 * duration
     if kind == "bell":
         onset = offset = 0.5 * duration
     apex_start, apex_end = f32(start + onset), f32(end - offset)
-    motion = BlockMotion(block, ease, apex_start, apex_end)
-    weights: dict[str, float] = {}
-    for constraint in block.morphs:
-        weights[constraint.morph] = weights.get(constraint.morph, 0.0) + constraint.weight
-    motion.weights = {m: w for m, w in weights.items() if w != 0}
-    if kind == "alternate" and len(motion.weights) > 1:
+    motion = BlockMotion(block, ease, apex_start, apex_end, weights=_weights(block))
+    turns_fit = apex_end - apex_start >= 2 * MIN_PHASE * len(motion.weights)
+    if kind == "alternate" and len(motion.weights) > 1 and turns_fit:
         _alternate(motion, template)
         return motion
     for morph, w in motion.weights.items():
@@ -105,6 +109,14 @@ def block_motion(block: Block, template: dict) -> BlockMotion:
     return motion
 
 
+def _weights(block: Block) -> dict[str, float]:
+    """Each morph's apex weight in the block (a morph named twice adds up)."""
+    weights: dict[str, float] = {}
+    for constraint in block.morphs:
+        weights[constraint.morph] = weights.get(constraint.morph, 0.0) + constraint.weight
+    return {m: w for m, w in weights.items() if w != 0}
+
+
 def _option(block: Block, template: dict, name: str, default: float) -> float:
     """A key option ('period, 'depth) where the rule gives one, else the template's."""
     value = getattr(block.motion, name)
@@ -113,7 +125,7 @@ def _option(block: Block, template: dict, name: str, default: float) -> float:
 
 def _swing(a: float, b: float, w: float, period: float, depth: float, ease: str) -> list[Ramp]:
     """Whole cycles apex -> apex*(1-depth) -> apex filling the hold."""
-    cycles = int(math.floor((b - a) / period + 0.5))
+    cycles = min(int(math.floor((b - a) / period + 0.5)), int((b - a) / (2 * MIN_PHASE)))
     if cycles < 1 or depth == 0:
         return []
     cycle = (b - a) / cycles
@@ -131,8 +143,9 @@ def _alternate(motion: BlockMotion, template: dict) -> None:
     morphs = list(motion.weights)
     a, b = motion.apex_start, motion.apex_end
     turns = max(len(morphs), int(math.floor((b - a) / _option(motion.block, template, "period", 0.5) + 0.5)))
-    turn = (b - a) / turns if b > a else 0.0
-    fade = min(float(template.get("onset", 0.15)), 0.5 * turn) if turn else 0.0
+    turns = min(turns, max(len(morphs), int((b - a) / (2 * MIN_PHASE))))
+    turn = (b - a) / turns
+    fade = max(min(float(template.get("onset", 0.15)), 0.5 * turn), min(MIN_PHASE, 0.5 * turn))
     start, end, ease = motion.start, motion.end, motion.ease
     active = [morphs[i % len(morphs)] for i in range(turns)]
     for morph in morphs:
@@ -165,7 +178,7 @@ def link(motions: list[BlockMotion], max_gap: float) -> list[tuple[BlockMotion, 
     for first in order:
         j = bisect.bisect_left(starts, first.end - 1e-9)
         while j < len(order) and starts[j] - first.end <= max_gap + 1e-9:
-            if order[j] is not first:
+            if order[j] is not first and order[j].block.utterance == first.block.utterance:
                 links.append((first, order[j]))   # the earliest start (order breaks ties)
                 break
             j += 1
@@ -186,9 +199,7 @@ def _join(firsts: list[BlockMotion], second: BlockMotion) -> None:
             last = ramps[-1]
             if last.t1 == first.end and last.v1 == 0.0 and last.t0 >= first.apex_end - 1e-9:
                 ramps[-1] = Ramp(first.apex_end, t1, last.v0, 0.0, ease)
-        first.linked_to = second
     for ramps in second.ramps.values():
         head = ramps[0]
         if head.t0 == second.start and head.v0 == 0.0 and head.t1 <= t1 + 1e-9:
             ramps[0] = Ramp(t0, t1, 0.0, head.v1, ease)
-    second.linked_from = firsts[0]

@@ -22,6 +22,7 @@ MANUAL_OPERATORS = frozenset({"place", "orient", "transpath", "look-at", "lookat
 # Signing-space points known to AZee (^Rssp is the right signing space).
 SPACE_POINTS = frozenset({"Rssp", "Lssp", "Cssp", "Sssp"})
 KEY_OPTIONS = ("motion", "onset", "offset", "period", "depth")
+MIN_PERIOD = 0.05   # an oscillation or alternation faster than 20 Hz is no facial movement
 
 
 @dataclass(frozen=True)
@@ -92,10 +93,9 @@ class Resolver:
         self._placements = 0   # blocks moved by syncs: bounded (E116), nested syncs move the same blocks again
 
     # -- entry point -------------------------------------------------------
-    def resolve(self, module: ast.Module, rest: float = 0.5, gap: float | None = None) -> Score:
+    def resolve(self, module: ast.Module, rest: float = 0.5) -> Score:
         """Utterances play one after another, with `rest` seconds of neutral
-        face before, between (or `gap`) and after them."""
-        gap = rest if gap is None else gap
+        face before, between and after them."""
         fragments: list[Fragment] = []
         errors: list[Diagnostic] = []
         for utterance in module.utterances:
@@ -113,11 +113,11 @@ class Resolver:
         blocks: list[Block] = []
         extents: list[tuple[float, float]] = []
         cursor = rest
-        for fragment in fragments:
+        for index, fragment in enumerate(fragments):
             placed = fragment.shifted(cursor - fragment.start)
-            blocks += placed.blocks
+            blocks += [_retimed(b, utterance=index) for b in placed.blocks] if index else placed.blocks
             extents.append((placed.start, placed.end))
-            cursor = placed.end + gap
+            cursor = placed.end + rest
         duration = (extents[-1][1] + rest) if extents else 0.0
         if not duration <= MAX_DURATION:
             raise CompileError(error("E117", f"the animation would last {duration:.6g} s, longer than azeec's limit of "
@@ -331,8 +331,9 @@ class Resolver:
             if name in options:
                 value = options[name]
                 if not isinstance(value, float) or value < 0 or (name == "depth" and value > 1) \
-                        or (name == "period" and value == 0):
-                    what = "a fraction in [0, 1]" if name == "depth" else "a number of seconds"
+                        or (name == "period" and value < MIN_PERIOD):
+                    what = {"depth": "a fraction in [0, 1]",
+                            "period": f"a number of seconds, at least {MIN_PERIOD:g}"}.get(name, "a number of seconds")
                     raise CompileError(error("E109", f"'{name} takes {what}", expr.span))
                 phases[name] = value
         return Motion(template.name, **phases)

@@ -51,6 +51,7 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
     policies = library.combine.get("morphs", {})
     default = library.combine.get("default", "sum")
     curves: dict[str, MorphCurve] = {}
+    quiet: list[MorphCurve] = []
     for morph in morphset.morphs:
         mine = tuple(own.get(morph.id, ()))
         antagonist = morph.antagonist
@@ -63,7 +64,14 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
                            policies.get(morph.id, default))
         if _moves(curve):
             curves[morph.id] = curve
-    diagnostics = [d for curve in curves.values() for d in clamp_warnings(curve) + override_warnings(curve)]
+        elif antagonist is None:
+            quiet.append(curve)    # it never rises: say so if a negative weight was cut to 0
+    diagnostics = [warning("W203", f"face block {m.block.label} of {m.block.rule} lasts "
+                           f"{m.block.duration * 1000:.3g} ms, too short to show; it is left out",
+                           m.block.origin, hint="give the block at least two frames (34 ms)")
+                   for m in motions if not m.ramps and m.weights]
+    diagnostics += [d for curve in quiet for d in clamp_warnings(curve)]
+    diagnostics += [d for curve in curves.values() for d in clamp_warnings(curve) + override_warnings(curve)]
     return Timeline(score.duration, curves, tuple(motions),
                     tuple((a.block.label, b.block.label) for a, b in links), tuple(diagnostics))
 

@@ -42,6 +42,7 @@ class Block:
     motion: Motion = field(default_factory=Motion)
     manual: tuple[str, ...] = ()   # manual constraints carried but not animated
     path: tuple[str, ...] = ()     # rules enclosing this block, outermost first
+    utterance: int = 0             # which utterance of the file it belongs to
 
     @property
     def duration(self) -> float:

@@ -87,6 +87,7 @@ CASES = {
     "W101": ("big-threatening(gloubiboulga())\n", {}, [], "check", "1:17"),
     "W102": ("key(1, cstr(place(), morph('AU12, .5)))\n", {}, [], "check", "1:1"),
     "W201": ("key(1, cstr(morph('AU12, 1), morph('AU12, 1)))\n", {}, [], "check", None),
+    "W203": ("sync('A, key(.001, cstr(morph('AU12, .5))))\n", {}, [], "check", "1:1"),
 }
 
 

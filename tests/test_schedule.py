@@ -310,3 +310,70 @@ def test_plot_draws_a_png(tmp_path):
     assert done.returncode == 0, done.stderr
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+# -- edge cases found in review ----------------------------------------------
+
+def test_max_policy_keeps_overlapping_negative_weights():
+    # AU43 (eye closure) is under max; AU5 -.5 goes to it as the antagonist
+    one = compiled("sync('A, key(2, cstr(morph('AU5, -.5))))")
+    two = compiled("sync('A, key(2, cstr(morph('AU5, -.5))), 'B, key(2, cstr(morph('AU5, -.5))), 'start, 'A:start:1)")
+    assert weights_at(one, "AU43", [1.5])[0] == pytest.approx(0.5)
+    assert weights_at(two, "AU43", [1.5, 2.0, 3.0]) == pytest.approx([0.5, 0.5, 0.5])
+
+
+def test_phases_never_jump():
+    result = compiled("sync('A, key(1, 'onset, 0, 'offset, 0, cstr(morph('AU12, .6))))", rest=0.5)
+    w = weights_at(result, "AU12", [0.5, 0.5 + 1 / 120, 0.5 + 1 / 60, 1.0])
+    assert w[0] == 0 and 0 < w[1] < 0.6 and w[2] == pytest.approx(0.6) and w[3] == pytest.approx(0.6)
+
+
+def test_a_block_too_short_to_show_is_reported():
+    result = compiled("sync('A, key(.001, cstr(morph('AU12, .5))))")
+    assert "AU12" not in result.timeline.curves
+    assert [d.code for d in result.diagnostics] == ["W203"]
+
+
+def test_utterances_are_never_linked_across_the_rest():
+    result = compiled("no-worries(hot())\nno-worries(hot())\n", rest=0.3)
+    assert result.timeline.links == ()
+    a, b = sorted(result.score.face_blocks(), key=lambda blk: blk.start)
+    assert weights_at(result, "AU15", [0.5 * (a.end + b.start)])[0] == 0.0
+
+
+def test_negative_weight_without_antagonist_warns():
+    result = compiled("sync('A, key(1, cstr(morph('AU9, -.4))))")
+    assert "AU9" not in result.timeline.curves
+    (warning,) = result.diagnostics
+    assert warning.code == "W201" and "AU9 sums to -0.40" in warning.message
+
+
+def test_tiny_period_is_refused():
+    from azeec.diagnostics import CompileError
+    with pytest.raises(CompileError) as caught:
+        compiled("sync('A, key(1, 'motion, 'oscillate, 'period, 1e-9, cstr(morph('AU34, .5))))")
+    assert caught.value.diagnostics[0].code == "E109"
+
+
+@pytest.mark.parametrize("text, needle", [
+    ('[group.g]\npolicy = "max"\nmorphs = [["AU43"]]\n', "is not a morph"),
+    ('[group.g]\npolicy = "max"\nmorphs = ["AU99"]\n', "AU99"),
+    ('[priority]\nno-worrie = 1\n', "did you mean no-worries"),
+    ('[priority]\nno-worries = nan\n', "finite"),
+])
+def test_combine_file_mistakes_are_diagnosed(tmp_path, text, needle):
+    from azeec.diagnostics import CompileError
+    with pytest.raises(CompileError) as caught:
+        compiled("no-worries(hot())", combine=combine_file(tmp_path, text))
+    (d,) = caught.value.diagnostics
+    assert d.code == "E404" and needle in (d.message + " " + (d.hint or ""))
+
+
+def test_combine_file_accepts_aliases():
+    import tempfile
+    from pathlib import Path
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "c.toml"
+        path.write_text('[group.g]\npolicy = "max"\nmorphs = ["smile"]\n')
+        result = compiled("no-worries(hot())", combine=path)
+    assert result.timeline.curves["AU15"].policy == "sum"
