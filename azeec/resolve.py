@@ -7,7 +7,7 @@ What each construct means in azeec is written down in docs/language.md.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from . import syntax as ast
 from .diagnostics import CompileError, Diagnostic, Span, did_you_mean, error, warning

@@ -43,6 +43,20 @@ def compile_azee(tmp_path):
     return run
 
 
+def cli(*args) -> tuple[int, str]:
+    """azeec's entry point in this process: (exit code, what it printed on stderr)."""
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:
+            code = exc.code
+    return code, err.getvalue()
+
+
 def run_cli(*args: str, cwd: Path | None = None, input_text: str | None = None) -> subprocess.CompletedProcess:
     """azeec as a user runs it: a separate process."""
     return subprocess.run([sys.executable, "-m", "azeec", *args], capture_output=True, text=True,

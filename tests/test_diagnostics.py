@@ -2,8 +2,6 @@
 docs/diagnostics.md."""
 from __future__ import annotations
 
-import contextlib
-import io
 import re
 import struct
 import sys
@@ -11,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from azeec.cli import main
+from conftest import cli
 from azeec.diagnostics import CompileError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -22,14 +20,6 @@ CSTR = "key(1, cstr(morph('AU12, .5)))"
 RULES_CYCLE = "ping\nazop\n 'sig\n 'nodefault\n :pong\n  ^sig\npong\nazop\n 'sig\n 'nodefault\n :ping\n  ^sig\n"
 
 
-def cli(*args: str) -> tuple[int, str]:
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            code = main([str(a) for a in args])
-        except SystemExit as exc:
-            code = exc.code
-    return code, err.getvalue()
 
 
 def glb(doc_json: bytes, blob: bytes = b"", declared: int | None = None) -> bytes:

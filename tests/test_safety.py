@@ -5,8 +5,6 @@ AZEEC_FULL_LIMITS=1 (`make fuzz` sets it). The default suite uses modest sizes.
 """
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 import struct
@@ -18,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from azeec.avatar import builtin_avatar_bytes, load_avatar
-from azeec.cli import main
+from conftest import cli
 from azeec.diagnostics import CompileError
 from azeec.gltf_safety import uri_problem
 
@@ -27,14 +25,6 @@ FULL = bool(os.environ.get("AZEEC_FULL_LIMITS"))
 SOURCE = "big-threatening(hot())\n"
 
 
-def cli(*args) -> tuple[int, str]:
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            code = main([str(a) for a in args])
-        except SystemExit as exc:
-            code = exc.code
-    return code, err.getvalue()
 
 
 def listing(folder: Path) -> list[str]:
