@@ -38,7 +38,7 @@ EASES = {"linear": _linear, "cubic": _cubic, "sine": _sine, "quintic": _quintic}
 EASE_CODES = {name: i for i, name in enumerate(EASES)}
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Ramp:
     t0: float
     t1: float
@@ -55,7 +55,7 @@ class Ramp:
         return value, slope
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Envelope:
     """Ramps in time order; the value holds between them, and is neutral (0)
     before the first and after the last (every motion starts and ends there)."""
@@ -94,7 +94,7 @@ class Envelope:
         return self.ramps[-1].t1
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Contribution:
     """One rule's say on one morph: its envelope and where it came from."""
     envelope: Envelope

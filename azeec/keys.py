@@ -66,14 +66,15 @@ def curve_key_times(curve: MorphCurve, tolerance: float = TOLERANCE) -> np.ndarr
 
 def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
     morphs = tuple(timeline.curves)
-    times = [np.array([0.0, _f32(timeline.duration)])]
-    times += [curve_key_times(curve, tolerance) for curve in timeline.curves.values()]
-    t = np.unique(np.concatenate(times))
+    own = [curve_key_times(curve, tolerance) for curve in timeline.curves.values()]
+    t = np.unique(np.concatenate([np.array([0.0, _f32(timeline.duration)]), *own]))
     values, ins, outs = (np.zeros((len(t), len(morphs))) for _ in range(3))
     for j, morph in enumerate(morphs):
         curve = timeline.curves[morph]
         values[:, j], outs[:, j] = curve.eval(t, 1.0)
-        _, ins[:, j] = curve.eval(t, -1.0)
+        ins[:, j] = outs[:, j]
+        bends = np.isin(t, own[j])      # a curve's slope can only break at its own key times
+        _, ins[bends, j] = curve.eval(t[bends], -1.0)
     keep = _changing(values, ins, outs)
     return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32), values[keep], ins[keep], outs[keep])
 

@@ -40,14 +40,11 @@ class BlockMotion:
     apex_end: float
     ramps: dict[str, list[Ramp]] = field(default_factory=dict)
     weights: dict[str, float] = field(default_factory=dict)
+    start: float = field(init=False)
+    end: float = field(init=False)
 
-    @property
-    def start(self) -> float:
-        return f32(self.block.start)
-
-    @property
-    def end(self) -> float:
-        return f32(self.block.end)
+    def __post_init__(self):
+        self.start, self.end = f32(self.block.start), f32(self.block.end)
 
 
 def check_template(name: str, template: dict) -> str | None:
@@ -182,8 +179,11 @@ def link(motions: list[BlockMotion], max_gap: float) -> list[tuple[BlockMotion, 
                 links.append((first, order[j]))   # the earliest start (order breaks ties)
                 break
             j += 1
-    for second in {id(b): b for _, b in links}.values():
-        _join([a for a, b in links if b is second], second)
+    leading: dict[int, tuple[BlockMotion, list[BlockMotion]]] = {}
+    for first, second in links:
+        leading.setdefault(id(second), (second, []))[1].append(first)
+    for second, firsts in leading.values():
+        _join(firsts, second)
     return links
 
 

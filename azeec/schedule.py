@@ -44,10 +44,10 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
     own: dict[str, list[Contribution]] = {}
     for motion in motions:
         block = motion.block
+        origin, priority = str(block.origin), priorities.get(block.rule, 0.0)
         for morph, ramps in motion.ramps.items():
             own.setdefault(morph, []).append(Contribution(
-                Envelope(tuple(ramps)), motion.weights[morph], block.rule, str(block.origin), block.label,
-                priorities.get(block.rule, 0.0)))
+                Envelope(tuple(ramps)), motion.weights[morph], block.rule, origin, block.label, priority))
     policies = library.combine.get("morphs", {})
     default = library.combine.get("default", "sum")
     curves: dict[str, MorphCurve] = {}
