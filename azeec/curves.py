@@ -103,6 +103,7 @@ class Contribution:
     origin: str
     block: str
     priority: float = 0.0
+    span: object = None        # the rule application's Span, where diagnostics point
 
     def presence_slice(self, t: np.ndarray, side: float = 1.0):
         """How far the envelope is in, 0..1 (its value over its apex weight)."""

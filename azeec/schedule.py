@@ -47,7 +47,8 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
         origin, priority = str(block.origin), priorities.get(block.rule, 0.0)
         for morph, ramps in motion.ramps.items():
             own.setdefault(morph, []).append(Contribution(
-                Envelope(tuple(ramps)), motion.weights[morph], block.rule, origin, block.label, priority))
+                Envelope(tuple(ramps)), motion.weights[morph], block.rule, origin, block.label, priority,
+                block.origin))
     policies = library.combine.get("morphs", {})
     default = library.combine.get("default", "sum")
     curves: dict[str, MorphCurve] = {}
@@ -98,9 +99,10 @@ def _samples(curve: MorphCurve, per_interval: int = 16) -> np.ndarray:
 
 def _names(contributions, most: int = 5) -> str:
     """The rules involved, the first few by name (deep nesting can involve thousands)."""
-    named = [f"{c.rule} ({c.origin})" for c in contributions[:most]]
-    if len(contributions) > most:
-        named.append(f"and {len(contributions) - most} more")
+    distinct = list(dict.fromkeys(f"{c.rule} ({c.origin})" for c in contributions))
+    named = distinct[:most]
+    if len(distinct) > most:
+        named.append(f"and {len(distinct) - most} more")
     return ", ".join(named) or "?"
 
 
@@ -120,7 +122,7 @@ def clamp_warnings(curve: MorphCurve) -> list[Diagnostic]:
         active = [c for c in curve.sources() if c.envelope.start <= at <= c.envelope.end]
         found.append(warning(
             "W201", f"morph {curve.morph} sums to {raw[worst]:.2f} at {at:.2f} s and is clamped to {bound:g} "
-            f"from {t[i]:.2f} s to {t[j]:.2f} s; rules: {_names(active)}",
+            f"from {t[i]:.2f} s to {t[j]:.2f} s; rules: {_names(active)}", active[0].span if active else None,
             hint="lower a weight, or give the morph another combination policy in templates/combine.toml"))
     return found
 
@@ -143,6 +145,6 @@ def override_warnings(curve: MorphCurve) -> list[Diagnostic]:
                 how = "the stronger contribution wins (max)"
             found.append(warning(
                 "W202", f"morph {curve.morph}: {winner.rule} ({winner.origin}) overrides {loser.rule} "
-                f"({loser.origin}) from {t[a]:.2f} s to {t[b]:.2f} s; {how}",
+                f"({loser.origin}) from {t[a]:.2f} s to {t[b]:.2f} s; {how}", winner.span,
                 hint="policies and priorities are set in templates/combine.toml"))
     return found
