@@ -146,7 +146,7 @@ def _options(args, **extra):
 
 def cmd_compile(args) -> int:
     from .compiler import compile_file
-    from .output import same_file, write_atomic
+    from .output import same_file, write_all_atomic
 
     output = args.output or args.input.with_suffix(".glb")
     sources = Sources()
@@ -167,10 +167,11 @@ def cmd_compile(args) -> int:
     try:
         if output.parent and not output.parent.exists():
             output.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(output, result.glb)
+        outputs = [(output, result.glb)]
         if args.emit_score:
             from .trace import score_json
-            write_atomic(args.emit_score, score_json(result).encode("utf-8"))
+            outputs.append((args.emit_score, score_json(result).encode("utf-8")))
+        write_all_atomic(outputs)
     except OSError as exc:
         print(f"azeec: error[E304]: cannot write {exc.filename or output}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_OUTPUT

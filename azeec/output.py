@@ -15,7 +15,29 @@ def same_file(a: Path, b: Path) -> bool:
 
 def write_atomic(path: Path, data: bytes) -> None:
     """Write to a temporary file beside the target, then rename it over."""
-    path = Path(path)
+    write_all_atomic([(path, data)])
+
+
+def write_all_atomic(outputs: list[tuple[Path, bytes]]) -> None:
+    """Several outputs (a .glb and its score) whole or not at all: every one
+    is written to a temporary file beside its target first, then all are
+    renamed over their targets."""
+    staged: list[tuple[str, Path]] = []
+    try:
+        for path, data in outputs:
+            staged.append((_stage(Path(path), data), Path(path)))
+        for tmp, path in staged:
+            os.replace(tmp, path)
+    except BaseException:
+        for tmp, _ in staged:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+        raise
+
+
+def _stage(path: Path, data: bytes) -> str:
     folder = path.parent if str(path.parent) else Path(".")
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
@@ -27,7 +49,6 @@ def write_atomic(path: Path, data: bytes) -> None:
             handle.flush()
             os.fsync(handle.fileno())
         os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
     except BaseException as exc:
         try:
             os.unlink(tmp)
@@ -36,3 +57,4 @@ def write_atomic(path: Path, data: bytes) -> None:
         if isinstance(exc, OSError) and exc.filename != str(path):
             raise OSError(exc.errno, exc.strerror, str(path)) from None
         raise
+    return tmp

@@ -274,3 +274,16 @@ def test_output_holds_no_timestamp(tmp_path):
     time.sleep(1.1)
     assert cli("compile", src, "-o", out)[0] == 0
     assert out.read_bytes() == data
+
+
+def test_glb_and_score_are_written_together_or_not_at_all(tmp_path):
+    src = tmp_path / "u.azee"
+    src.write_text(SOURCE)
+    out = tmp_path / "u.glb"
+    blocked = tmp_path / "no-such-folder" / "deeper" / "score.json"
+    code, err = cli("compile", src, "-o", out, "--emit-score", blocked)
+    assert code == 3 and "E304" in err
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["u.azee"]
+    code, _ = cli("compile", src, "-o", out, "--emit-score", tmp_path / "score.json")
+    assert code == 0 and out.exists() and (tmp_path / "score.json").exists()
