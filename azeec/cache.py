@@ -4,6 +4,7 @@ entry is never used; any failure to read or write just means no cache.
 Set AZEEC_NO_CACHE=1 to turn it off, AZEEC_CACHE_DIR to move it."""
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import pickle
@@ -23,8 +24,19 @@ def folder() -> Path | None:
     return Path(base) / "azeec"
 
 
+@functools.cache
+def _code_stamp() -> bytes:
+    """azeec's own source: a changed class definition must not meet an old pickle."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.digest()
+
+
 def key(kind: str, *parts: str) -> str:
     digest = hashlib.sha256(f"{__version__}\0{sys.version_info[:2]}\0{kind}".encode())
+    digest.update(_code_stamp())
     for part in parts:
         digest.update(part.encode("utf-8"))
         digest.update(b"\0")
