@@ -64,8 +64,23 @@ def store(name: str, value) -> None:
         with os.fdopen(fd, "wb") as handle:
             pickle.dump(value, handle, protocol=pickle.HIGHEST_PROTOCOL)
         os.replace(tmp, where / f"{name}.pickle")
+        prune(name, ".pickle")
     except Exception:
         try:
             os.unlink(tmp)
         except Exception:
             pass
+
+
+def prune(name: str, suffix: str) -> None:
+    """Remove older entries of the same kind: the cache keeps one of each."""
+    where = folder()
+    kind = name.rsplit("-", 1)[0]
+    if where is None:
+        return
+    for old in where.glob(f"{kind}-*{suffix}"):
+        if old.name != f"{name}{suffix}" and old.name[len(kind) + 1:-len(suffix)].isalnum():
+            try:
+                old.unlink()
+            except OSError:
+                pass

@@ -8,6 +8,7 @@ from __future__ import annotations
 import functools
 import re
 from importlib import resources
+from pathlib import Path
 
 from lark import Lark, Token, Transformer_NonRecursive, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
@@ -56,7 +57,10 @@ def _parser(notation: str) -> Lark:
         except OSError:
             pass
     try:
-        return Lark(text, **options)
+        parser = Lark(text, **options)
+        if "cache" in options:
+            cache.prune(Path(options["cache"]).stem, ".lark")
+        return parser
     except OSError:   # an unwritable cache is no reason to fail
         options.pop("cache", None)
         return Lark(text, **options)
