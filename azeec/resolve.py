@@ -89,7 +89,8 @@ class Resolver:
         self.default_sign_duration = default_sign_duration
         self.diagnostics: list[Diagnostic] = []
         self._warned_manual: set[str] = set()
-        self._closed: dict[int, tuple[ast.Apply, Constraints]] = {}
+        self._closed: dict[int, tuple[ast.Apply, object]] = {}
+        self._layouts: dict[int, tuple[ast.Apply, list]] = {}
         self._placements = 0   # blocks moved by syncs: bounded (E116), nested syncs move the same blocks again
 
     # -- entry point -------------------------------------------------------
@@ -278,7 +279,21 @@ class Resolver:
         return Constraints(tuple(morphs), tuple(manual))
 
     def _native_key(self, expr: ast.Apply, env, ctx) -> Fragment:
-        """`key D ['motion 'NAME] ['onset S] ['offset S] cstr ...`: a face block."""
+        """`key D ['motion 'NAME] ['onset S] ['offset S] cstr ...`: a face block.
+        Its duration, motion and constraints, when written without ^references,
+        are the same at every application and worked out once."""
+        cached = self._closed.get(id(expr))
+        if cached is not None and cached[0] is expr:
+            duration, motion, constraints = cached[1]
+        else:
+            duration, motion, constraints = self._key_parts(expr, env, ctx)
+            if _closed(expr):
+                self._closed[id(expr)] = (expr, (duration, motion, constraints))
+        block = Block("face", "", 0.0, duration, ctx.rule, ctx.origin, expr.span, constraints.morphs, motion,
+                      constraints.manual, ctx.path)
+        return Fragment((block,), 0.0, duration)
+
+    def _key_parts(self, expr: ast.Apply, env, ctx):
         args = list(expr.args)
         duration = 1.0
         if args and isinstance(args[0].value, (ast.Number, ast.Ref)):
@@ -315,9 +330,7 @@ class Resolver:
                 self._warned_manual.add(op)
                 self.diagnostics.append(warning("W102", f"the {op} constraint is kept in the score, but azeec "
                                                 "animates the face only", expr.span))
-        block = Block("face", "", 0.0, duration, ctx.rule, ctx.origin, expr.span, constraints.morphs, motion,
-                      constraints.manual, ctx.path)
-        return Fragment((block,), 0.0, duration)
+        return duration, motion, constraints
 
     def _motion(self, options: dict, expr: ast.Apply) -> Motion:
         template = options.get("motion", ast.Symbol(expr.span, "default"))
@@ -371,6 +384,16 @@ class Resolver:
         return Fragment(tuple(blocks), start, end)
 
     def _sync_parts(self, expr: ast.Apply):
+        """The labelled blocks and timing specs of a sync: its written layout,
+        the same at every application, so read once per expression."""
+        cached = self._layouts.get(id(expr))
+        if cached is not None and cached[0] is expr:
+            return cached[1]
+        parts = self._read_sync_parts(expr)
+        self._layouts[id(expr)] = (expr, parts)
+        return parts
+
+    def _read_sync_parts(self, expr: ast.Apply):
         parts: list[tuple[str, ast.Expr, Span, dict[str, ast.Symbol | float]]] = []
         args = list(expr.args)
         i = 0
