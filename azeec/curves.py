@@ -377,6 +377,24 @@ class MorphCurve:
     def knots(self) -> list[float]:
         return list(self._knots)
 
+    def support(self, t: np.ndarray) -> np.ndarray:
+        """Which of the sorted times t fall where some contribution is under way
+        (outside, every envelope is neutral)."""
+        spans = sorted((c.envelope.start, c.envelope.end) for c in self.own + self.borrowed)
+        starts, ends = [], []
+        for a, b in spans:
+            if starts and a <= ends[-1]:
+                ends[-1] = max(ends[-1], b)
+            else:
+                starts.append(a)
+                ends.append(b)
+        lo = np.searchsorted(t, np.array(starts) - 4 * EPS, "left")
+        hi = np.searchsorted(t, np.array(ends) + 4 * EPS, "right")
+        marks = np.zeros(len(t) + 1, dtype=np.int64)
+        np.add.at(marks, lo, 1)
+        np.add.at(marks, hi, -1)
+        return np.cumsum(marks[:-1]) > 0
+
     @functools.cached_property
     def _knots(self) -> tuple[float, ...]:
         return tuple(sorted({k for c in self.own + self.borrowed for k in c.envelope.knots()}))
@@ -409,8 +427,11 @@ class MorphCurve:
     def kinks(self, knots: list[float], samples: int = 32) -> list[float]:
         """Times between knots where the curve bends: a sum crossing zero or a
         bound, or (max, priority) one contribution overtaking another."""
-        if len(knots) < 2:
-            return []
+        mixed = [any(c.weight > 0 for c in pool) and any(c.weight < 0 for c in pool)
+                 for pool in (self.own, self.borrowed)]
+        if len(knots) < 2 or not (self.may_leave_range() or (self.antagonist and any(mixed))
+                                  or self.policy != "sum"):
+            return []       # a sum of one sign within range bends only at its knots
         grid = self.grid(knots, samples)
         t = grid.reshape(-1)
         probes = []

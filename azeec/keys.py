@@ -88,20 +88,26 @@ def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
     t = t.astype(np.float32).astype(np.float64)
     values = np.zeros((len(t), len(morphs)))
     for j, morph in enumerate(morphs):
-        values[:, j] = timeline.curves[morph].value(t)
+        curve = timeline.curves[morph]
+        inside = curve.support(t)          # neutral (0) everywhere else
+        values[inside, j] = curve.value(t[inside])
+    keep = _changing(values)
+    values = values[keep]
     zeros = np.zeros_like(values)
-    keep = _changing(values, zeros, zeros)
-    return Keyframes("LINEAR", morphs, t[keep].astype(np.float32), values[keep], zeros[keep], zeros[keep])
+    return Keyframes("LINEAR", morphs, t[keep].astype(np.float32), values, zeros, zeros)
 
 
-def _changing(values: np.ndarray, ins: np.ndarray, outs: np.ndarray) -> np.ndarray:
+def _changing(values: np.ndarray, ins: np.ndarray | None = None, outs: np.ndarray | None = None) -> np.ndarray:
     """Keep a key unless every morph is constant from the key before to the key
-    after (flatness carries along a run, so neighbours decide)."""
+    after (flatness carries along a run, so neighbours decide). Without
+    tangents (LINEAR) equal values suffice."""
     keep = np.ones(len(values), dtype=bool)
     if len(values) <= 2:
         return keep
-    level = np.all(values[:-2] == values[1:-1], axis=1) & np.all(values[1:-1] == values[2:], axis=1)
-    still = (~np.any(outs[:-2], axis=1) & ~np.any(ins[1:-1], axis=1) & ~np.any(outs[1:-1], axis=1)
-             & ~np.any(ins[2:], axis=1))
-    keep[1:-1] = ~(level & still)
+    same = np.all(values[1:] == values[:-1], axis=1)          # key i+1 equals key i
+    flat = same[:-1] & same[1:]
+    if ins is not None:
+        moving = np.any(ins, axis=1) | np.any(outs, axis=1)
+        flat &= ~(moving[:-2] | moving[1:-1] | moving[2:])
+    keep[1:-1] = ~flat
     return keep
