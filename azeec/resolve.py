@@ -312,6 +312,8 @@ class Resolver:
                 value_expr = arg.value if arg.name else (args[i + 1].value if i + 1 < len(args) else None)
                 if value_expr is None:
                     raise CompileError(error("E109", f"key option '{option} needs a value", arg.span))
+                if option in options:
+                    raise CompileError(error("E109", f"key option '{option} is given twice", arg.span))
                 options[option] = self.evaluate(value_expr, env, ctx)
                 i += 1 if arg.name else 2
                 continue
@@ -411,6 +413,9 @@ class Resolver:
                     raise CompileError(error("E109", f"'{arg.value.name} needs {count} boundary spec"
                                              f"{'s' * (count > 1)} like 'SIG:start:-.25", arg.span))
                 keys = ("start", "end") if count == 2 else (arg.value.name,)
+                if any(k in parts[-1][3] for k in keys):
+                    raise CompileError(error("E109", f"block {parts[-1][0]} is timed twice", arg.span,
+                                             hint="give each block one 'start/end, 'start or 'end"))
                 parts[-1][3].update(zip(keys, specs))
                 i += 1 + count
                 continue

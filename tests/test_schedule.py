@@ -377,3 +377,14 @@ def test_combine_file_accepts_aliases():
         path.write_text('[group.g]\npolicy = "max"\nmorphs = ["smile"]\n')
         result = compiled("no-worries(hot())", combine=path)
     assert result.timeline.curves["AU15"].policy == "sum"
+
+
+@pytest.mark.parametrize("source, needle", [
+    ("sync('A, key(1, 'onset, .1, 'onset, .2, cstr(morph('AU12, .5))))", "'onset is given twice"),
+    ("sync('S, hot(), 'A, key(1, cstr(morph('AU12, .5))), 'start, 'S:start, 'start, 'S:end)", "timed twice"),
+])
+def test_a_timing_given_twice_is_an_error(source, needle):
+    from azeec.diagnostics import CompileError
+    with pytest.raises(CompileError) as caught:
+        compiled(source)
+    assert caught.value.diagnostics[0].code == "E109" and needle in caught.value.diagnostics[0].message
