@@ -44,18 +44,9 @@ class Avatar:
     source: str
     # VRM 1.0 expressions: folded name -> [(node, target index, weight)]
     expressions: dict[str, list[tuple[int, int, float]]] = field(default_factory=dict)
-    _document: object = None
 
     def target_names(self) -> set[str]:
         return {n for t in self.targets for n in t.names}
-
-    @property
-    def document(self):
-        """The same document as a pygltflib.GLTF2 (read-only use; export works on `gltf`)."""
-        if self._document is None:
-            import pygltflib
-            self._document = pygltflib.GLTF2.load_from_bytes(glb_bytes(self.gltf, self.blob))
-        return self._document
 
 
 def builtin_avatar_bytes() -> bytes:

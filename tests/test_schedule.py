@@ -14,9 +14,11 @@ from azeec.compiler import Options, compile_source
 # Two face blocks on AU12: B starts GAP seconds after A ends.
 TWO_BLOCKS = "sync('A, key(1, cstr(morph('AU12, .6))), 'B, key(1, cstr(morph('AU12, .6))), 'start, 'A:end:{gap})"
 
-RULES = """
-# lifts the brows, with priority in the tests
-brows-up
+def brow_rule(name: str, doc: str, weight: float, lead: float, lag: float) -> str:
+    """A facial rule raising AU2 by `weight`, from `lead` s before its argument to `lag` s after."""
+    return f"""
+# {doc}
+{name}
 azop
  'sig
  'nodefault
@@ -29,30 +31,15 @@ azop
    cstr
     morph
      'AU2
-     .7
+     {weight}
   'start/end
-  'SIG:start:-.25
-  'SIG:end:0
-
-# lowers... no: also lifts the brows, a little
-brows-little
-azop
- 'sig
- 'nodefault
- sync
-  'SIG
-  ^sig
-  'FACE
-  key
-   1
-   cstr
-    morph
-     'AU2
-     .3
-  'start/end
-  'SIG:start:-.5
-  'SIG:end:.5
+  'SIG:start:{-lead}
+  'SIG:end:{lag}
 """
+
+
+RULES = (brow_rule("brows-up", "lifts the brows, with priority in the tests", .7, .25, 0)
+         + brow_rule("brows-little", "also lifts the brows, a little", .3, .5, .5))
 
 
 def compiled(source: str, **options):
