@@ -1,6 +1,8 @@
 """The pipeline, stage by stage: parse -> resolve -> schedule -> keys -> export."""
 from __future__ import annotations
 
+import contextlib
+import gc
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,9 +34,28 @@ class Result:
     diagnostics: list[Diagnostic] = field(default_factory=list)
 
 
+@contextlib.contextmanager
+def _collector_paused():
+    """A compile allocates hundreds of thousands of small objects that reference counting
+    frees and that form no cycles; the cyclic collector would only rescan them, over and
+    over (15 % of a 10,000-rule compile). It is paused for the compile and resumed after."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def compile_source(text: str, file: str, options: Options = Options(), sources: Sources | None = None,
                    export: bool = True) -> Result:
     """Run the pipeline; raises CompileError with every error found."""
+    with _collector_paused():
+        return _compile(text, file, options, sources, export)
+
+
+def _compile(text: str, file: str, options: Options, sources: Sources | None, export: bool) -> Result:
     from .library import load_library
     from .morphset import load_morphset
     from .parse import parse

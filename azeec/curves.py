@@ -36,6 +36,7 @@ def _quintic(s):
 # Each ease maps s in [0, 1] to [0, 1] with f(0) = 0, f(1) = 1; (value, slope).
 EASES = {"linear": _linear, "cubic": _cubic, "sine": _sine, "quintic": _quintic}
 EASE_CODES = {name: i for i, name in enumerate(EASES)}
+POLYNOMIAL_EASES = ("linear", "cubic")   # a cubic Hermite segment reproduces these exactly
 
 
 @dataclass(slots=True)
@@ -218,7 +219,7 @@ class RampTable:
         counts = np.maximum(hi - lo, 0)
         total = int(counts.sum())
         if total == 0:
-            return value, slope
+            return _snap(value), slope
         which = np.repeat(np.arange(len(counts)), counts)
         offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
         at = lo[which] + offsets
@@ -424,13 +425,35 @@ class MorphCurve:
         """`samples` + 1 times across each interval between knots, (intervals, samples + 1)."""
         return np.linspace(knots[:-1], knots[1:], samples + 1, axis=1)
 
+    @functools.cached_property
+    def _plain(self) -> bool:
+        """The curve is the plain sum of its ramps: a sum of one sign within range,
+        which bends only at its knots."""
+        mixed = [any(c.weight > 0 for c in pool) and any(c.weight < 0 for c in pool)
+                 for pool in (self.own, self.borrowed)]
+        return not (self.may_leave_range() or (self.antagonist and any(mixed)) or self.policy != "sum")
+
+    @functools.cached_property
+    def _curved_ramps(self) -> tuple[np.ndarray, np.ndarray]:
+        """Sorted starts and sorted ends of the ramps no cubic segment reproduces."""
+        spans = [(r.t0, r.t1) for c in self.sources() for r in c.envelope.ramps
+                 if r.ease not in POLYNOMIAL_EASES and r.t1 > r.t0 and r.v1 != r.v0]
+        return np.sort([a for a, _ in spans]), np.sort([b for _, b in spans])
+
+    def cubic_between(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Where the curve is one cubic polynomial over [a, b] (a plain sum whose ramps
+        under way there are all cubic or linear), so Hermite keys at a and b with the
+        curve's slopes reproduce it exactly."""
+        if not self._plain:
+            return np.zeros(len(a), dtype=bool)
+        starts, ends = self._curved_ramps
+        under_way = np.searchsorted(starts, b, "left") - np.searchsorted(ends, a, "right")
+        return under_way == 0
+
     def kinks(self, knots: list[float], samples: int = 32) -> list[float]:
         """Times between knots where the curve bends: a sum crossing zero or a
         bound, or (max, priority) one contribution overtaking another."""
-        mixed = [any(c.weight > 0 for c in pool) and any(c.weight < 0 for c in pool)
-                 for pool in (self.own, self.borrowed)]
-        if len(knots) < 2 or not (self.may_leave_range() or (self.antagonist and any(mixed))
-                                  or self.policy != "sum"):
+        if len(knots) < 2 or self._plain:
             return []       # a sum of one sign within range bends only at its knots
         grid = self.grid(knots, samples)
         t = grid.reshape(-1)

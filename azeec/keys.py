@@ -37,23 +37,61 @@ def _f32(t: float) -> float:
     return float(np.float32(t))
 
 
-def curve_key_times(curve: MorphCurve, tolerance: float = TOLERANCE) -> np.ndarray:
-    """Key times so Hermite segments follow the curve within tolerance: its
-    knots and kinks, then midpoints where a segment is off, level by level
-    (all segments of a level in one vectorised evaluation)."""
+@dataclass(frozen=True)
+class CurveKeys:
+    """One curve's own keys: where its Hermite segments follow it within tolerance."""
+    times: np.ndarray        # (k,) sorted, float32-exact seconds
+    values: np.ndarray
+    in_tangents: np.ndarray
+    out_tangents: np.ndarray
+
+    def at(self, t: np.ndarray):
+        """Value and slope at sorted times t on the curve's own spline, so a key another
+        curve needs at t splits a segment without changing it. Before the first key and
+        after the last the curve rests, as every envelope does."""
+        T = self.times
+        i = np.clip(np.searchsorted(T, t, "right") - 1, 0, len(T) - 1)
+        value = self.values[i].copy()
+        slope = np.where(T[i] == t, self.out_tangents[i], 0.0)
+        inside = (t > T[i]) & (i < len(T) - 1)
+        j = i[inside]
+        t0, t1 = T[j], T[j + 1]
+        v0, v1, m0, m1 = self.values[j], self.values[j + 1], self.out_tangents[j], self.in_tangents[j + 1]
+        flat = (v0 == v1) & (m0 == 0) & (m1 == 0)
+        h = t1 - t0
+        u = (t[inside] - t0) / h
+        v = hermite(t[inside], t0, t1, v0, v1, m0, m1)
+        dv = ((6 * u * u - 6 * u) * (v0 - v1) / h + (3 * u * u - 4 * u + 1) * m0 + (3 * u * u - 2 * u) * m1)
+        value[inside] = np.where(flat, v0, v)
+        slope[inside] = np.where(flat, 0.0, dv)
+        return value, slope
+
+
+def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
+    """Keys so Hermite segments follow the curve within tolerance: its knots and
+    kinks, then midpoints where a segment is off, level by level (all segments of
+    a level in one vectorised evaluation). Every key's value and one-sided slopes
+    come from the evaluations the fitting made."""
     knots = curve.knots()
     edges = np.unique(np.concatenate([knots, curve.kinks(knots)]).astype(np.float32).astype(np.float64))
     keys = [edges]
     a, b = edges[:-1], edges[1:]
+    starts, ends = [], []          # (times, values, slopes) seen from the right and from the left
     for depth in range(MAX_DEPTH + 1):
         if not len(a):
             break
         va, sa = curve.eval(a, 1.0)
         vb, sb = curve.eval(b, -1.0)
-        probe = a[:, None] + (b - a)[:, None] * _PROBES[None, :]
-        exact = curve.value(probe.reshape(-1)).reshape(probe.shape)
-        fitted = hermite(probe, a[:, None], b[:, None], va[:, None], vb[:, None], sa[:, None], sb[:, None])
-        bad = (np.max(np.abs(fitted - exact), axis=1) > tolerance) & (b - a >= 1e-4)
+        starts.append((a, va, sa))
+        ends.append((b, vb, sb))
+        bad = np.zeros(len(a), dtype=bool)
+        check = np.flatnonzero(~curve.cubic_between(a, b) & (b - a >= 1e-4))
+        if len(check):
+            ca, cb = a[check, None], b[check, None]
+            probe = ca + (cb - ca) * _PROBES[None, :]
+            exact = curve.value(probe.reshape(-1)).reshape(probe.shape)
+            fitted = hermite(probe, ca, cb, va[check, None], vb[check, None], sa[check, None], sb[check, None])
+            bad[check] = np.max(np.abs(fitted - exact), axis=1) > tolerance
         if depth == MAX_DEPTH or not bad.any():
             break
         mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
@@ -61,22 +99,42 @@ def curve_key_times(curve: MorphCurve, tolerance: float = TOLERANCE) -> np.ndarr
         a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
         order = np.argsort(a, kind="stable")
         a, b = a[order], b[order]
-    return np.unique(np.concatenate(keys))
+    times = np.unique(np.concatenate(keys))
+    right = _on_times(times, starts, curve, 1.0)
+    left = _on_times(times, ends, curve, -1.0)
+    return CurveKeys(times, right[0], left[1], right[1])
+
+
+def _on_times(times: np.ndarray, seen, curve: MorphCurve, side: float):
+    """Value and slope at every key time from one side: from the fitting's evaluations,
+    and a fresh evaluation where it made none (the first key from the left, the last
+    from the right)."""
+    value, slope = np.zeros_like(times), np.zeros_like(times)
+    found = np.zeros(len(times), dtype=bool)
+    for t, v, s in seen:
+        at = np.searchsorted(times, t)
+        value[at], slope[at], found[at] = v, s, True
+    missing = np.flatnonzero(~found)
+    if len(missing):
+        value[missing], slope[missing] = curve.eval(times[missing], side)
+    return value, slope
 
 
 def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
     morphs = tuple(timeline.curves)
-    own = [curve_key_times(curve, tolerance) for curve in timeline.curves.values()]
-    t = np.unique(np.concatenate([np.array([0.0, _f32(timeline.duration)]), *own]))
-    values, ins, outs = (np.zeros((len(t), len(morphs))) for _ in range(3))
-    for j, morph in enumerate(morphs):
-        curve = timeline.curves[morph]
-        values[:, j], outs[:, j] = curve.eval(t, 1.0)
-        ins[:, j] = outs[:, j]
-        bends = np.isin(t, own[j])      # a curve's slope can only break at its own key times
-        _, ins[bends, j] = curve.eval(t[bends], -1.0)
+    own = [curve_keys(curve, tolerance) for curve in timeline.curves.values()]
+    t = np.unique(np.concatenate([np.array([0.0, _f32(timeline.duration)]), *(k.times for k in own)]))
+    values, ins, outs = (np.zeros((len(morphs), len(t))) for _ in range(3))   # a row per morph
+    for j, keys in enumerate(own):
+        if not len(keys.times):
+            continue
+        values[j], outs[j] = keys.at(t)
+        ins[j] = outs[j]
+        ins[j, np.searchsorted(t, keys.times)] = keys.in_tangents  # slopes break only at a curve's own keys
+    values, ins, outs = values.T, ins.T, outs.T
     keep = _changing(values, ins, outs)
-    return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32), values[keep], ins[keep], outs[keep])
+    return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32),
+                     *(np.ascontiguousarray(a[keep]) for a in (values, ins, outs)))
 
 
 def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
@@ -86,13 +144,14 @@ def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
     if t[-1] < timeline.duration - 1e-9:
         t = np.append(t, timeline.duration)
     t = t.astype(np.float32).astype(np.float64)
-    values = np.zeros((len(t), len(morphs)))
+    values = np.zeros((len(morphs), len(t)))     # a row per morph
     for j, morph in enumerate(morphs):
         curve = timeline.curves[morph]
         inside = curve.support(t)          # neutral (0) everywhere else
-        values[inside, j] = curve.value(t[inside])
+        values[j, inside] = curve.value(t[inside])
+    values = values.T
     keep = _changing(values)
-    values = values[keep]
+    values = np.ascontiguousarray(values[keep])
     zeros = np.zeros_like(values)
     return Keyframes("LINEAR", morphs, t[keep].astype(np.float32), values, zeros, zeros)
 

@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import functools
 import re
+import threading
 from importlib import resources
 from pathlib import Path
 
-from lark import Lark, Token, Transformer_NonRecursive, v_args
+from lark import Lark, Token, Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 from lark.indenter import DedentError, Indenter
 
@@ -39,14 +40,19 @@ class _AzeeIndenter(Indenter):
     tab_len = 8
 
 
+LEAVES = ("number", "string", "symbol", "ref", "bone", "site", "atom")
+
+
 @functools.cache
-def _parser(notation: str) -> Lark:
-    """The LALR parser; its tables are cached beside the templates' (azeec.cache),
-    keyed by the grammar's text, since building them costs more than a parse."""
+def _parser(notation: str) -> tuple[Lark, "_Builder"]:
+    """The LALR parser and the builder it calls on each reduction. Its tables are cached
+    beside the templates' (azeec.cache), keyed by the grammar's text, since building
+    them costs more than a parse."""
     from . import cache
 
     text = resources.files("azeec.grammar").joinpath(f"{notation}.lark").read_text("utf-8")
-    options = dict(parser="lalr", propagate_positions=True, maybe_placeholders=False)
+    builder = _Functional() if notation == "functional" else _Vertical()
+    options = dict(parser="lalr", maybe_placeholders=False, transformer=builder)
     if notation == "vertical":
         options["postlex"] = _AzeeIndenter()
     folder = cache.folder()
@@ -60,10 +66,10 @@ def _parser(notation: str) -> Lark:
         parser = Lark(text, **options)
         if "cache" in options:
             cache.prune(Path(options["cache"]).stem, ".lark")
-        return parser
     except OSError:   # an unwritable cache is no reason to fail
         options.pop("cache", None)
-        return Lark(text, **options)
+        parser = Lark(text, **options)
+    return parser, builder
 
 
 def _span(file: str, item) -> Span:
@@ -104,14 +110,25 @@ def _rule_name(text: str) -> str:
     return text[1:] if text.startswith(":") else text
 
 
-class _Functional(Transformer_NonRecursive):
-    def __init__(self, file: str):
-        super().__init__()
-        self.file = file
+class _Builder(Transformer):
+    """Builds syntax nodes while the LALR parser reduces (lark's embedded transformer):
+    no parse tree is made and deep nesting costs no recursion. One builder serves its
+    parser; `file` names the source being parsed (set under _PARSING)."""
+
+    file = "<input>"
 
     def start(self, items):
-        return list(items)
+        return items
 
+
+def _leaf_method(kind: str):
+    def method(self, items):
+        return _leaf(kind, items[0], self.file)
+    method.__name__ = kind
+    return method
+
+
+class _Functional(_Builder):
     def call(self, items):
         name, *args = items
         return ast.Apply(_span(self.file, name), _rule_name(str(name)), tuple(args))
@@ -120,20 +137,19 @@ class _Functional(Transformer_NonRecursive):
         (name,) = items
         return ast.Apply(_span(self.file, name), _rule_name(str(name)), ())
 
-    @v_args(meta=True)
-    def named_arg(self, meta, items):
+    def named_arg(self, items):
         name, value = items
-        return ast.Arg(str(name).lstrip(":"), value, _span(self.file, meta))
+        end = value.span
+        return ast.Arg(str(name).lstrip(":"), value,
+                       Span(self.file, name.line, name.column, end.end_line, end.end_column))
 
-    @v_args(meta=True)
-    def positional_arg(self, meta, items):
+    def positional_arg(self, items):
         (value,) = items
         return ast.Arg(None, value, value.span)
 
-    def __default__(self, data, children, meta):
-        if data in ("number", "string", "symbol", "ref", "bone", "site", "atom"):
-            return _leaf(data, children[0], self.file)
-        raise AssertionError(data)
+
+for _kind in LEAVES:
+    setattr(_Functional, _kind, _leaf_method(_kind))
 
 
 class _VerticalItem:
@@ -145,20 +161,23 @@ class _VerticalItem:
         self.kind, self.token, self.children = kind, token, children
 
 
-class _Vertical(Transformer_NonRecursive):
-    def __init__(self, file: str):
-        super().__init__()
-        self.file = file
-
-    def start(self, items):
-        return list(items)
-
+class _Vertical(_Builder):
     def item(self, items):
         (kind, token), *children = items
         return _VerticalItem(kind, token, children)
 
-    def __default__(self, data, children, meta):
-        return (data, children[0])
+
+def _token_method(kind: str):
+    def method(self, items):
+        return (kind, items[0])
+    method.__name__ = kind
+    return method
+
+
+for _kind in ("rule", "word") + LEAVES:
+    setattr(_Vertical, _kind, _token_method(_kind))
+
+_PARSING = threading.Lock()
 
 
 def _vertical_to_ast(item: _VerticalItem, file: str) -> ast.Expr:
@@ -229,11 +248,9 @@ def parse(text: str, file: str, notation: str = "auto") -> ast.Module:
     if notation == "auto":
         notation = detect_notation(text)
     if notation == "functional":
-        tree = _run(text, file, notation)
-        utterances = _Functional(file).transform(tree)
+        utterances = _run(text, file, notation)
     elif notation == "vertical":
-        tree = _run(text, file, notation)
-        items = _Vertical(file).transform(tree)
+        items = _run(text, file, notation)
         utterances = [_vertical_to_ast(i, file) for i in items]
         stray = [u for u in utterances if isinstance(u, ast.Arg)]
         if stray:
@@ -296,8 +313,11 @@ def _run(text: str, file: str, notation: str):
     source = text if text.endswith("\n") else text + "\n"
     if notation == "vertical":
         _check_first_line(source, file)
+    parser, builder = _parser(notation)
     try:
-        return _parser(notation).parse(source)
+        with _PARSING:
+            builder.file = file
+            return parser.parse(source)
     except UnexpectedInput as exc:
         raise CompileError(_syntax_error(exc, source, file, notation)) from None
     except DedentError as exc:

@@ -173,3 +173,28 @@ def test_clamping_warns_naming_the_rules(compile_azee, capsys):
     assert all(v <= 1.0 for v in weights.values())
     assert weights["AU15"] == pytest.approx(1.0)
     assert weights["AU16"] == pytest.approx(1.0)
+
+
+def test_a_compile_leaves_no_cycles_for_the_paused_collector():
+    """compile_source pauses the cyclic garbage collector; that is only safe while a
+    compile frees everything by reference counting, and the collector is resumed."""
+    import gc
+    from azeec.diagnostics import CompileError
+    source = "big-threatening(no-worries(hot()))\nwith-chaos(continuously(hot()))\nwith-worry(takes-a-while(hot()))\n"
+    compile_source(source, "warm.azee")                 # library, grammar and avatar caches
+    gc.collect()
+    assert gc.isenabled()
+    for _ in range(3):
+        result = compile_source(source, "u.azee")
+        assert result.glb and gc.isenabled()
+    del result
+    assert gc.collect() == 0
+    with pytest.raises(CompileError):
+        compile_source("no-such-rule(hot())\n", "bad.azee")
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        compile_source(FUNCTIONAL, "u.azee", export=False)
+        assert not gc.isenabled()                       # a caller's choice is kept
+    finally:
+        gc.enable()

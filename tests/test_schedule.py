@@ -375,3 +375,46 @@ def test_a_timing_given_twice_is_an_error(source, needle):
     with pytest.raises(CompileError) as caught:
         compiled(source)
     assert caught.value.diagnostics[0].code == "E109" and needle in caught.value.diagnostics[0].message
+
+
+# -- key fitting ---------------------------------------------------------------
+
+def test_cubic_eases_are_keyed_at_their_knots_only():
+    from azeec.keys import curve_keys
+    curve = compiled(TWO_BLOCKS.format(gap=2.0), rest=1.0).timeline.curves["AU12"]
+    keys = curve_keys(curve)
+    knots = np.unique(np.asarray(curve.knots(), dtype=np.float32).astype(float))
+    assert np.array_equal(keys.times, knots)
+    t = np.linspace(knots[0], knots[-1], 2001)
+    value, slope = keys.at(t)
+    assert np.max(np.abs(value - curve.value(t))) < 1e-9      # a smoothstep is a cubic: stored exactly
+    assert np.max(np.abs(slope - curve.eval(t)[1])) < 1e-6
+
+
+def test_sine_eases_are_subdivided_to_the_tolerance():
+    from azeec.keys import TOLERANCE, curve_keys
+    source = "sync('A, key(2, 'motion, 'sine, cstr(morph('AU12, .8))))"
+    curve = compiled(source).timeline.curves["AU12"]
+    keys = curve_keys(curve)
+    assert len(keys.times) > len(set(curve.knots())) + 4
+    t = np.linspace(keys.times[0], keys.times[-1], 4001)
+    error = np.max(np.abs(keys.at(t)[0] - curve.value(t)))
+    assert 1e-6 < error <= TOLERANCE
+
+
+def test_keys_shared_with_other_morphs_leave_each_curve_unchanged(compile_azee):
+    """All morphs of a node share one sampler, so every curve gets keys at the others'
+    times; those keys split its own segments without changing them."""
+    from azeec.keys import curve_keys
+    out = compile_azee(SOURCE)
+    track = out.track()
+    timeline = compile_source(SOURCE, "u.azee", export=False).timeline
+    own = {m: curve_keys(c) for m, c in timeline.curves.items()}
+    shared = np.unique(np.concatenate([k.times for k in own.values()]))
+    assert len(shared) > max(len(k.times) for k in own.values())
+    t = np.linspace(0.0, timeline.duration, 1500)
+    seen = [track.weights(x) for x in t]
+    for morph, keys in own.items():
+        file = np.array([w.get(morph, 0.0) for w in seen])
+        assert np.max(np.abs(file - keys.at(t)[0])) < 1e-6, morph       # float32 storage only
+        assert np.max(np.abs(file - timeline.curves[morph].value(t))) < 2e-4, morph
