@@ -264,6 +264,25 @@ class Pool:
         return [self.items[i] for i in lo + np.flatnonzero(self.ends[lo:hi] >= a - 4 * EPS)]
 
 
+class InForce:
+    """A sum over the contributions under way at sorted times (their ends included,
+    with a margin): lets a test that only matters where contributions overlap, or
+    where their weights could pass a bound, run only there."""
+
+    def __init__(self, spans):
+        """spans: (start, end, amount) triples."""
+        starts = sorted((a, w) for a, _, w in spans)
+        ends = sorted((b, w) for _, b, w in spans)
+        self.starts = np.array([a for a, _ in starts])
+        self.ends = np.array([b for b, _ in ends])
+        self.began = np.concatenate(([0.0], np.cumsum([w for _, w in starts])))
+        self.ended = np.concatenate(([0.0], np.cumsum([w for _, w in ends])))
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        return (self.began[np.searchsorted(self.starts, t + 4 * EPS, "right")]
+                - self.ended[np.searchsorted(self.ends, t - 4 * EPS, "left")])
+
+
 def _sorted(t):
     """Sorted float times, and how to put results back in the caller's order."""
     t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -368,8 +387,10 @@ class MorphCurve:
         t, order = _sorted(t)
         value, slope = self._raw_sorted(t, side)
         if self.may_leave_range():
-            probe, _ = self._raw_sorted(t + side * EPS, side)
-            slope = np.where((probe > self.high) | (probe < self.low), 0.0, slope)
+            near = np.flatnonzero(self._may_leave_at(t))
+            if len(near):
+                probe, _ = self._raw_sorted(t[near] + side * EPS, side)
+                slope[near] = np.where((probe > self.high) | (probe < self.low), 0.0, slope[near])
         return _unsort(order, np.clip(value, self.low, self.high), slope)
 
     def value(self, t) -> np.ndarray:
@@ -417,6 +438,31 @@ class MorphCurve:
         low = -peak([(-w, a, b) for w, a, b in pool if w < 0])
         return low, high
 
+    @functools.cached_property
+    def _in_force(self) -> dict[str, InForce]:
+        """Raising and lowering weights under way (the antagonist's counted against the
+        morph, as in the sum), and, per pool, contributions of each sign and their number."""
+        pool = [(c.envelope.start, c.envelope.end, c.weight) for c in self.own]
+        pool += [(c.envelope.start, c.envelope.end, -c.weight) for c in self.borrowed]
+        out = {"up": InForce([(a, b, max(w, 0.0)) for a, b, w in pool]),
+               "down": InForce([(a, b, min(w, 0.0)) for a, b, w in pool]),
+               "own": InForce([(c.envelope.start, c.envelope.end, 1.0) for c in self.own])}
+        for name, contributions in (("own", self.own), ("borrowed", self.borrowed)):
+            out[name + "+"] = InForce([(c.envelope.start, c.envelope.end, 1.0) for c in contributions if c.weight > 0])
+            out[name + "-"] = InForce([(c.envelope.start, c.envelope.end, 1.0) for c in contributions if c.weight < 0])
+        return out
+
+    def _may_pass(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Where the weights under way could take the sum above the morph's range, and below."""
+        above = self._in_force["up"](t) > self.high + 1e-12
+        if self.antagonist is None:
+            return above, self._in_force["down"](t) < self.low - 1e-12
+        return above, np.zeros_like(above)
+
+    def _may_leave_at(self, t: np.ndarray) -> np.ndarray:
+        above, below = self._may_pass(t)
+        return above | below
+
     def may_leave_range(self) -> bool:
         low, high = self._extremes
         return high > self.high + 1e-12 or (low < self.low - 1e-12 and self.antagonist is None)
@@ -452,33 +498,37 @@ class MorphCurve:
 
     def kinks(self, knots: list[float], samples: int = 32) -> list[float]:
         """Times between knots where the curve bends: a sum crossing zero or a
-        bound, or (max, priority) one contribution overtaking another."""
+        bound, or (max, priority) one contribution overtaking another. Each test
+        runs only over the knot intervals where it can happen."""
         if len(knots) < 2 or self._plain:
             return []       # a sum of one sign within range bends only at its knots
         grid = self.grid(knots, samples)
-        t = grid.reshape(-1)
-        probes = []
+        middle = 0.5 * (grid[:, 0] + grid[:, -1])      # what is under way is constant inside an interval
+        force = self._in_force
+        tests = []          # (intervals where it can happen, the function whose sign changes)
         if self.may_leave_range():
-            raw = self._raw_sorted(t, 1.0)[0]
-            if raw.max() > self.high:
-                probes.append((lambda x: self.raw(x)[0] - self.high, raw - self.high))
-            if raw.min() < self.low:
-                probes.append((lambda x: self.raw(x)[0] - self.low, raw - self.low))
+            above, below = self._may_pass(middle)
+            tests.append((above, lambda x: self.raw(x)[0] - self.high))
+            tests.append((below, lambda x: self.raw(x)[0] - self.low))
         if self.antagonist is not None:
-            for which, pool in enumerate((self.own, self.borrowed)):
-                mixed = any(c.weight > 0 for c in pool) and any(c.weight < 0 for c in pool)
-                if mixed:   # a net of one sign never crosses zero
-                    probes.append((lambda x, which=which: self.net(which, _sorted(x)[0])[0], None))
+            for which, name in enumerate(("own", "borrowed")):
+                mixed = (force[name + "+"](middle) > 0) & (force[name + "-"](middle) > 0)
+                tests.append((mixed, lambda x, which=which: self.net(which, _sorted(x)[0])[0]))
+        shared = force["own"](middle) > 1.5
         for c, d in self.overlapping_pairs():
             if self.policy == "max":
-                probes.append((lambda x, c=c, d=d: c.envelope.eval(x)[0] - d.envelope.eval(x)[0], None))
+                tests.append((shared, lambda x, c=c, d=d: c.envelope.eval(x)[0] - d.envelope.eval(x)[0]))
             elif self.policy == "priority" and c.priority == d.priority:
-                probes.append((lambda x, c=c, d=d: c.presence(x)[0] - d.presence(x)[0], None))
+                tests.append((shared, lambda x, c=c, d=d: c.presence(x)[0] - d.presence(x)[0]))
         found: list[float] = []
-        for probe, y in probes:
-            y = (probe(t) if y is None else y).reshape(grid.shape)
-            rows, cols = np.nonzero(np.sign(y[:, :-1]) * np.sign(y[:, 1:]) < 0)
-            found += [_bisect(probe, grid[r, c], grid[r, c + 1]) for r, c in zip(rows, cols)]
+        for where, probe in tests:
+            rows = np.flatnonzero(where)
+            if not len(rows):
+                continue
+            part = grid[rows]
+            y = probe(part.reshape(-1)).reshape(part.shape)
+            r, c = np.nonzero(np.sign(y[:, :-1]) * np.sign(y[:, 1:]) < 0)
+            found += [_bisect(probe, part[i, j], part[i, j + 1]) for i, j in zip(r, c)]
         return sorted(found)
 
     def overlapping_pairs(self) -> list[tuple[Contribution, Contribution]]:

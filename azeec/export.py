@@ -79,10 +79,11 @@ def driven_columns(binding: Binding, keyframes: Keyframes, which: np.ndarray):
     would not fit as full vectors of every target."""
     used = np.array(sorted({index for _, index, _ in binding.columns}), dtype=np.int64)
     place = {int(index): k for k, index in enumerate(used)}
-    compact = np.zeros((keyframes.count, len(used)), dtype=np.float64)
+    morphs = np.ascontiguousarray(which.T)                  # a row per morph: rows are read whole
+    compact = np.zeros((len(used), keyframes.count), dtype=np.float64)
     for column, index, gain in binding.columns:
-        compact[:, place[index]] += gain * which[:, column]
-    return used, compact
+        compact[place[index]] += gain * morphs[column]
+    return used, compact.T
 
 
 def overflow_warnings(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding]) -> list[Diagnostic]:

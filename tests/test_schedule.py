@@ -418,3 +418,26 @@ def test_keys_shared_with_other_morphs_leave_each_curve_unchanged(compile_azee):
         file = np.array([w.get(morph, 0.0) for w in seen])
         assert np.max(np.abs(file - keys.at(t)[0])) < 1e-6, morph       # float32 storage only
         assert np.max(np.abs(file - timeline.curves[morph].value(t))) < 2e-4, morph
+
+
+@pytest.mark.parametrize("case", ["clamp", "max", "antagonist"])
+def test_keys_follow_bends_between_knots(case, user_rules, tmp_path):
+    """Where a sum reaches the clamp, a net weight crosses zero, or (max) one rule
+    overtakes another, the curve bends between knots: that bend is found and keyed."""
+    from azeec.keys import TOLERANCE, curve_keys
+    if case == "clamp":
+        result, morph = compiled("brows-up(brows-up(hot()))", rules=(user_rules,)), "AU2"
+    elif case == "max":
+        policy = combine_file(tmp_path, '[group.brows]\npolicy = "max"\nmorphs = ["AU2"]\n')
+        result, morph = compiled("brows-little(brows-up(hot()))", rules=(user_rules,), combine=policy), "AU2"
+    else:
+        source = "sync('A, key(2, cstr(morph('AU12, .6))), 'B, key(2, cstr(morph('AU12, -.9))), 'start, 'A:end:-1)"
+        result, morph = compiled(source), "AU12"
+    curve = result.timeline.curves[morph]
+    knots = curve.knots()
+    bends = curve.kinks(knots)
+    assert bends and all(knots[0] < b < knots[-1] for b in bends)
+    keys = curve_keys(curve)
+    assert all(np.min(np.abs(keys.times - b)) < 1e-6 for b in bends)
+    t = np.linspace(knots[0], knots[-1], 6001)
+    assert np.max(np.abs(keys.at(t)[0] - curve.value(t))) <= 1.5 * TOLERANCE
