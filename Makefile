@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 AZEEC  := $(VENV)/bin/azeec
 OUT    ?= out
 
-.PHONY: setup demo test js examples avatar avatar-sheet sheet bench fuzz clean
+.PHONY: setup bytecode demo test js examples avatar avatar-sheet sheet bench fuzz clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -13,7 +13,12 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install -q -e '.[test]'
 	touch $@
 
-setup: $(VENV)/.installed
+# Bytecode for azeec's own modules, as pip writes it for an installed package (an editable
+# install leaves it to the first run, which PYTHONDONTWRITEBYTECODE=1 forbids).
+bytecode: $(VENV)/.installed
+	@$(PY) -m compileall -q azeec
+
+setup: $(VENV)/.installed bytecode
 
 tools/js/node_modules/.installed: tools/js/package.json tools/js/package-lock.json
 	npm ci --prefix tools/js --no-audit --no-fund

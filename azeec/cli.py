@@ -100,6 +100,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def run() -> None:
+    """The `azeec` command: main(), then a quick exit. Every file azeec writes is
+    complete and closed by then; tearing down the interpreter (numpy, lark, every
+    object of the compile) would add a sixth to a one-sign run, for nothing."""
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (BrokenPipeError, ValueError):   # the reader left, or a stream was closed
+        pass
+    os._exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -283,6 +283,15 @@ class InForce:
                 - self.ended[np.searchsorted(self.ends, t - 4 * EPS, "left")])
 
 
+def sorted_unique(a) -> np.ndarray:
+    """np.unique for float times; numpy's own imports numpy.ma on first use, a
+    few per cent of a one-sign compile."""
+    a = np.sort(np.asarray(a, dtype=float).reshape(-1))
+    if len(a) < 2:
+        return a
+    return a[np.concatenate(([True], a[1:] != a[:-1]))]
+
+
 def _sorted(t):
     """Sorted float times, and how to put results back in the caller's order."""
     t = np.atleast_1d(np.asarray(t, dtype=float))

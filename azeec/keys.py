@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .curves import MorphCurve, hermite
+from .curves import MorphCurve, hermite, sorted_unique
 from .schedule import Timeline
 
 TOLERANCE = 1e-4
@@ -73,7 +73,7 @@ def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
     a level in one vectorised evaluation). Every key's value and one-sided slopes
     come from the evaluations the fitting made."""
     knots = curve.knots()
-    edges = np.unique(np.concatenate([knots, curve.kinks(knots)]).astype(np.float32).astype(np.float64))
+    edges = sorted_unique(np.concatenate([knots, curve.kinks(knots)]).astype(np.float32).astype(np.float64))
     keys = [edges]
     a, b = edges[:-1], edges[1:]
     starts, ends = [], []          # (times, values, slopes) seen from the right and from the left
@@ -99,7 +99,7 @@ def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
         a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
         order = np.argsort(a, kind="stable")
         a, b = a[order], b[order]
-    times = np.unique(np.concatenate(keys))
+    times = sorted_unique(np.concatenate(keys))
     right = _on_times(times, starts, curve, 1.0)
     left = _on_times(times, ends, curve, -1.0)
     return CurveKeys(times, right[0], left[1], right[1])
@@ -123,7 +123,7 @@ def _on_times(times: np.ndarray, seen, curve: MorphCurve, side: float):
 def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
     morphs = tuple(timeline.curves)
     own = [curve_keys(curve, tolerance) for curve in timeline.curves.values()]
-    t = np.unique(np.concatenate([np.array([0.0, _f32(timeline.duration)]), *(k.times for k in own)]))
+    t = sorted_unique(np.concatenate([np.array([0.0, _f32(timeline.duration)]), *(k.times for k in own)]))
     values, ins, outs = (np.zeros((len(morphs), len(t))) for _ in range(3))   # a row per morph
     for j, keys in enumerate(own):
         if not len(keys.times):

@@ -8,7 +8,6 @@ from __future__ import annotations
 import functools
 import re
 import threading
-from importlib import resources
 from pathlib import Path
 
 from lark import Lark, Token, Transformer
@@ -18,6 +17,7 @@ from lark.indenter import DedentError, Indenter
 from . import syntax as ast
 from .diagnostics import CompileError, Span, error
 from .limits import MAX_NESTING
+from .resources import data
 
 NATIVE_OPERATORS = ("azop", "sync", "key", "cstr", "morph", "nothing")
 
@@ -50,7 +50,7 @@ def _parser(notation: str) -> tuple[Lark, "_Builder"]:
     them costs more than a parse."""
     from . import cache
 
-    text = resources.files("azeec.grammar").joinpath(f"{notation}.lark").read_text("utf-8")
+    text = data("grammar").joinpath(f"{notation}.lark").read_text("utf-8")
     builder = _Functional() if notation == "functional" else _Vertical()
     options = dict(parser="lalr", maybe_placeholders=False, transformer=builder)
     if notation == "vertical":

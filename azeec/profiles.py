@@ -346,7 +346,30 @@ class Plan:
 
 def plan(avatar, profile: str | None = None, profile_file: Path | None = None,
          morphset: MorphSet | None = None) -> Plan:
-    """Choose a profile for each mesh node of the avatar and resolve every AZee morph."""
+    """Choose a profile for each mesh node of the avatar and resolve every AZee morph.
+
+    With the shipped profiles, the last avatar's plan is kept in azeec's cache, keyed
+    by its targets and the profiles' text: planning the built-in bust on every
+    compile would cost a tenth of a one-sign run."""
+    if profile_file is not None or morphset is not None:
+        return _plan(avatar, profile, profile_file, morphset)
+    from . import cache
+
+    folder = data("morphsets").joinpath("profiles")
+    texts = [folder.joinpath(f"{n}.toml").read_text("utf-8") for n in builtin_names()]
+    targets = [(t.node, t.mesh, tuple(t.names), _node_label(avatar, t)) for t in avatar.targets]
+    expressions = sorted((k, tuple(map(tuple, v))) for k, v in (getattr(avatar, "expressions", {}) or {}).items())
+    key = cache.key("plan", data("morphsets").joinpath("azee94.toml").read_text("utf-8"), *texts,
+                    repr(profile), repr(targets), repr(expressions))
+    cached = cache.load(key)
+    if isinstance(cached, Plan):
+        return cached
+    made = _plan(avatar, profile, None, None)
+    cache.store(key, made)
+    return made
+
+
+def _plan(avatar, profile: str | None, profile_file: Path | None, morphset: MorphSet | None) -> Plan:
     morphset = morphset or load_morphset()
     candidates = builtin_profiles(morphset)
     forced = None

@@ -1,12 +1,23 @@
 """Where azeec's data lives: inside the installed package, never the cwd."""
 from __future__ import annotations
 
-from importlib import resources
-from importlib.resources.abc import Traversable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from importlib.resources.abc import Traversable
+
+PACKAGE = Path(__file__).parent
 
 
 def data(folder: str) -> Traversable:
-    """One of the data folders: grammar, morphsets, templates, avatars."""
+    """One of the data folders: grammar, morphsets, templates, avatars. A package on
+    disk (any pip install) is read from its own folder; importlib.resources serves the
+    rest (zip imports), since its first call costs more than a one-sign parse."""
+    here = PACKAGE / folder
+    if here.is_dir():
+        return here
+    from importlib import resources
     return resources.files(f"azeec.{folder}")
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .curves import Contribution, Envelope, MorphCurve
+from .curves import Contribution, Envelope, MorphCurve, sorted_unique
 from .diagnostics import Diagnostic, warning
 from .library import Library
 from .morphset import MorphSet
@@ -94,7 +94,7 @@ def _samples(curve: MorphCurve, per_interval: int = 16) -> np.ndarray:
     knots = curve.knots()
     if len(knots) < 2:
         return np.array(knots, dtype=float)
-    return np.unique(curve.grid(knots, per_interval).reshape(-1))
+    return sorted_unique(curve.grid(knots, per_interval).reshape(-1))
 
 
 def _names(contributions, most: int = 5) -> str:

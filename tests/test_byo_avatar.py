@@ -297,3 +297,25 @@ def test_avatar_check_unreadable_avatar(tmp_path):
     bad.write_bytes(b"not a gltf")
     proc = run_cli("avatar-check", str(bad))
     assert proc.returncode == 1 and "E501" in proc.stderr
+
+
+def test_a_cached_plan_is_always_this_avatars(tmp_path, arkit, monkeypatch):
+    """plan() keeps the last avatar's plan in azeec's cache; another avatar, or another
+    forced profile, never gets it."""
+    from azeec.profiles import _plan
+    monkeypatch.setenv("AZEEC_CACHE_DIR", str(tmp_path / "cache"))
+    expected = {"builtin": {"exact": 94, "approx": 0, "missing": 0},
+                "blender": {"exact": 14, "approx": 17, "missing": 63}}
+    avatars = {"builtin": load_avatar(), "blender": load_avatar(BLENDER), "arkit": load_avatar(arkit)}
+    for _ in range(2):
+        for name, avatar in avatars.items():
+            cached, fresh = plan(avatar), _plan(avatar, None, None, None)
+            assert cached.counts() == fresh.counts()
+            assert [(n.node, n.profile and n.profile.name) for n in cached.nodes] == \
+                   [(n.node, n.profile and n.profile.name) for n in fresh.nodes]
+            if name in expected:
+                assert cached.counts() == expected[name]
+    assert list((tmp_path / "cache").glob("plan-*.pickle"))
+    forced = plan(avatars["builtin"], "facs")
+    assert [n.profile.name for n in forced.nodes] == ["facs"]
+    assert plan(avatars["builtin"]).counts() == expected["builtin"]
