@@ -6,7 +6,6 @@ All of it is data a linguist edits; this module only reads and checks it.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -158,6 +157,8 @@ def _is_nodefault(value: ast.Expr) -> bool:
 
 
 def _toml(text: str, file: str) -> dict:
+    import tomllib   # the shipped templates come parsed, from the cache
+
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

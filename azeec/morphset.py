@@ -1,7 +1,7 @@
 """Morph sets: the named facial morphs a rule may constrain (morphsets/*.toml)."""
 from __future__ import annotations
 
-import tomllib
+import functools
 from dataclasses import dataclass
 
 from .diagnostics import CompileError, Span, error, nearest
@@ -48,13 +48,24 @@ class MorphSet:
         object.__setattr__(self, "_by_id", {m.id: m for m in self.morphs})
 
 
+@functools.cache
 def load_morphset(name: str = "azee94") -> MorphSet:
-    resource = data("morphsets").joinpath(f"{name}.toml")
-    text = resource.read_text("utf-8")
-    return parse_morphset(text, f"morphsets/{name}.toml")
+    """A shipped morph set: parsed once, then read from azeec's cache (keyed by its text)."""
+    from . import cache
+
+    text = data("morphsets").joinpath(f"{name}.toml").read_text("utf-8")
+    key = cache.key(f"morphset-{name}", text)
+    found = cache.load(key)
+    if isinstance(found, MorphSet):
+        return found
+    morphset = parse_morphset(text, f"morphsets/{name}.toml")
+    cache.store(key, morphset)
+    return morphset
 
 
 def parse_morphset(text: str, file: str) -> MorphSet:
+    import tomllib
+
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -26,7 +26,6 @@ avatar-check command read the plan.
 from __future__ import annotations
 
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -135,6 +134,8 @@ def builtin_profiles(morphset: MorphSet | None = None) -> list[Profile]:
 
 
 def parse_profile(text: str, source: str, morphset: MorphSet | None = None, user: bool = False) -> Profile:
+    import tomllib
+
     morphset = morphset or load_morphset()
 
     def bad(message: str):
