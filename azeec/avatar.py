@@ -247,12 +247,17 @@ def vrm_expressions(gltf: dict) -> dict[str, list[tuple[int, int, float]]]:
     return out
 
 
-def glb_bytes(gltf: dict, blob: bytes) -> bytes:
-    """A GLB container: the JSON chunk (space padded) and the BIN chunk (zero padded)."""
+def glb_bytes(gltf: dict, blob: bytes | list[bytes]) -> bytes:
+    """A GLB container: the JSON chunk (space padded) and the BIN chunk (zero padded).
+    The binary may come in pieces; the file is assembled in one copy."""
     text = json.dumps(gltf, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
     text += b" " * (-len(text) % 4)
-    chunks = struct.pack("<II", len(text), JSON_CHUNK) + text
-    if blob:
-        body = bytes(blob) + b"\x00" * (-len(blob) % 4)
-        chunks += struct.pack("<II", len(body), BIN_CHUNK) + body
-    return struct.pack("<4sII", GLB_MAGIC, 2, 12 + len(chunks)) + chunks
+    pieces = [blob] if isinstance(blob, (bytes, bytearray, memoryview)) else list(blob)
+    size = sum(len(p) for p in pieces)
+    out = [b"", struct.pack("<II", len(text), JSON_CHUNK), text]
+    if size:
+        pieces.append(b"\x00" * (-size % 4))
+        size += -size % 4
+        out += [struct.pack("<II", size, BIN_CHUNK), *pieces]
+    out[0] = struct.pack("<4sII", GLB_MAGIC, 2, sum(len(p) for p in out) + 12)
+    return b"".join(out)

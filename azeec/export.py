@@ -113,16 +113,21 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
         if key in doc:
             doc[key] = list(doc[key])
     doc["asset"] = dict(doc.get("asset") or {"version": "2.0"})
-    blob = bytearray(avatar.blob)
+    pieces = [avatar.blob]            # the buffer, piece by piece: joined once, in glb_bytes
+    size = len(avatar.blob)
     asset = doc["asset"]
     asset["generator"] = GENERATOR
     views = doc.setdefault("bufferViews", [])
     accessors = doc.setdefault("accessors", [])
 
     def add_view(data: bytes) -> int:
-        _align(blob)
-        views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
-        blob.extend(data)
+        nonlocal size
+        if size % 4:
+            pieces.append(b"\x00" * (-size % 4))
+            size += -size % 4
+        views.append({"buffer": 0, "byteOffset": size, "byteLength": len(data)})
+        pieces.append(data)
+        size += len(data)
         return len(views) - 1
 
     def add_accessor(**fields) -> int:
@@ -151,17 +156,18 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
     else:   # nothing to animate: leave the document as it was
         del views[len(avatar.gltf.get("bufferViews") or []):]
         del accessors[len(avatar.gltf.get("accessors") or []):]
-        blob = bytearray(avatar.blob)
+        pieces, size = [avatar.blob], len(avatar.blob)
     for key in ("bufferViews", "accessors"):
         if not doc[key]:
             del doc[key]
-    _align(blob)
-    if blob:
+    pieces.append(b"\x00" * (-size % 4))
+    size += -size % 4
+    if size:
         first = dict((doc.get("buffers") or [{}])[0])
         first.pop("uri", None)
-        first["byteLength"] = len(blob)
+        first["byteLength"] = size
         doc["buffers"] = [first]
-    return glb_bytes(doc, bytes(blob))
+    return glb_bytes(doc, pieces)
 
 
 FLOAT, UNSIGNED_SHORT, UNSIGNED_INT = 5126, 5123, 5125
@@ -186,7 +192,3 @@ def _output_fields(stacked: np.ndarray, used: np.ndarray, width: int, add_view) 
     dense = np.zeros((keys, parts, width), dtype=np.float32)
     dense[:, :, used] = stacked
     return dict(base, bufferView=add_view(dense.reshape(-1).tobytes()))
-
-
-def _align(blob: bytearray) -> None:
-    blob.extend(b"\x00" * (-len(blob) % 4))
