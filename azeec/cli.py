@@ -6,6 +6,7 @@ error, 3 the output could not be written, 70 internal error (a bug).
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 from pathlib import Path
@@ -103,7 +104,10 @@ def build_parser() -> argparse.ArgumentParser:
 def run() -> None:
     """The `azeec` command: main(), then a quick exit. Every file azeec writes is
     complete and closed by then; tearing down the interpreter (numpy, lark, every
-    object of the compile) would add a sixth to a one-sign run, for nothing."""
+    object of the compile) would add a sixth to a one-sign run, for nothing. In this
+    one-shot process the cyclic collector stays off: a compile makes no cycles
+    (tests/test_compile.py), and collecting would only rescan what it keeps."""
+    gc.disable()
     code = main()
     try:
         sys.stdout.flush()

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -61,6 +61,11 @@ class Envelope:
     """Ramps in time order; the value holds between them, and is neutral (0)
     before the first and after the last (every motion starts and ends there)."""
     ramps: tuple[Ramp, ...]
+    start: float = field(init=False)     # kept, not derived on each use: long utterances ask often
+    end: float = field(init=False)
+
+    def __post_init__(self):
+        self.start, self.end = self.ramps[0].t0, self.ramps[-1].t1
 
     def eval_slice(self, t: np.ndarray, side: float = 1.0):
         """(lo, hi, value, slope) over the sorted times t[lo:hi] the envelope
@@ -85,14 +90,6 @@ class Envelope:
 
     def knots(self) -> list[float]:
         return [t for r in self.ramps for t in (r.t0, r.t1)]
-
-    @property
-    def start(self) -> float:
-        return self.ramps[0].t0
-
-    @property
-    def end(self) -> float:
-        return self.ramps[-1].t1
 
 
 @dataclass(slots=True)

@@ -70,20 +70,20 @@ def weight_matrix(binding: Binding, keyframes: Keyframes, which: np.ndarray) -> 
     """Full weight vectors (keys x the node's targets) for one of the key arrays."""
     out = np.zeros((keyframes.count, len(binding.target.names)), dtype=np.float64)
     used, compact = driven_columns(binding, keyframes, which)
-    out[:, used] = compact
+    out[:, used] = compact.T
     return out
 
 
 def driven_columns(binding: Binding, keyframes: Keyframes, which: np.ndarray):
-    """(the node's driven target indices, keys x those targets): long utterances
-    would not fit as full vectors of every target."""
+    """(the node's driven target indices, a row per driven target over the keys), from
+    one of the keyframes' per-morph arrays: long utterances would not fit as full
+    vectors of every target."""
     used = np.array(sorted({index for _, index, _ in binding.columns}), dtype=np.int64)
     place = {int(index): k for k, index in enumerate(used)}
-    morphs = np.ascontiguousarray(which.T)                  # a row per morph: rows are read whole
     compact = np.zeros((len(used), keyframes.count), dtype=np.float64)
-    for column, index, gain in binding.columns:
-        compact[place[index]] += gain * morphs[column]
-    return used, compact.T
+    for row, index, gain in binding.columns:
+        compact[place[index]] += gain * which[row]
+    return used, compact
 
 
 def overflow_warnings(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding]) -> list[Diagnostic]:
@@ -92,12 +92,12 @@ def overflow_warnings(avatar: Avatar, keyframes: Keyframes, bindings: list[Bindi
     for b in bindings:
         used, values = driven_columns(b, keyframes, keyframes.values)
         for local, index in enumerate(used.tolist()):
-            peak = int(np.argmax(values[:, local]))
-            if values[peak, local] > 1.0 + 1e-6:
+            peak = int(np.argmax(values[local]))
+            if values[local, peak] > 1.0 + 1e-6:
                 morphs = sorted({keyframes.morphs[j] for j, i, _ in b.columns if i == index})
                 found.append(warning(
                     "W302", f"target {b.target.names[index]} of node {b.target.node} reaches "
-                    f"{values[peak, local]:.2f} at {float(keyframes.times[peak]):.2f} s ({' + '.join(morphs)}); "
+                    f"{values[local, peak]:.2f} at {float(keyframes.times[peak]):.2f} s ({' + '.join(morphs)}); "
                     "viewers do not clamp morph weights", hint="lower a weight or a gain in the profile"))
     return found
 
@@ -141,11 +141,11 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
     cubic = keyframes.interpolation == "CUBICSPLINE"
     parts = (keyframes.in_tangents, keyframes.values, keyframes.out_tangents) if cubic else (keyframes.values,)
     for binding in bindings:
-        columns = []
+        rows = []
         for which in parts:
             used, compact = driven_columns(binding, keyframes, which)
-            columns.append(compact.astype(np.float32))
-        stacked = np.stack(columns, axis=1)                     # keys x parts x driven targets
+            rows.append(compact.astype(np.float32))
+        stacked = np.stack(rows).transpose(2, 0, 1)     # keys x parts x driven targets (a view)
         output = add_accessor(**_output_fields(stacked, used, len(binding.target.names), add_view))
         animation["samplers"].append({"input": time_accessor, "output": output,
                                       "interpolation": keyframes.interpolation})

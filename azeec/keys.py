@@ -22,10 +22,10 @@ _PROBES = np.linspace(0.0, 1.0, 9)[1:-1]
 @dataclass(frozen=True)
 class Keyframes:
     interpolation: str            # "CUBICSPLINE" | "LINEAR"
-    morphs: tuple[str, ...]       # columns
+    morphs: tuple[str, ...]       # rows
     times: np.ndarray             # (K,) float32 seconds
-    values: np.ndarray            # (K, M)
-    in_tangents: np.ndarray       # (K, M) per second; zeros for LINEAR
+    values: np.ndarray            # (M, K): a row per morph
+    in_tangents: np.ndarray       # (M, K) per second; zeros for LINEAR
     out_tangents: np.ndarray
 
     @property
@@ -45,12 +45,18 @@ class CurveKeys:
     in_tangents: np.ndarray
     out_tangents: np.ndarray
 
-    def at(self, t: np.ndarray):
+    def at(self, t: np.ndarray, where: np.ndarray | None = None):
         """Value and slope at sorted times t on the curve's own spline, so a key another
         curve needs at t splits a segment without changing it. Before the first key and
-        after the last the curve rests, as every envelope does."""
+        after the last the curve rests, as every envelope does. `where`: the positions
+        of the curve's own keys in t, when t holds them all (a shared time axis)."""
         T = self.times
-        i = np.clip(np.searchsorted(T, t, "right") - 1, 0, len(T) - 1)
+        if where is None:
+            i = np.clip(np.searchsorted(T, t, "right") - 1, 0, len(T) - 1)
+        else:
+            own = np.zeros(len(t), dtype=np.int64)
+            own[where] = 1
+            i = np.maximum(np.cumsum(own) - 1, 0)
         value = self.values[i].copy()
         slope = np.where(T[i] == t, self.out_tangents[i], 0.0)
         inside = (t > T[i]) & (i < len(T) - 1)
@@ -128,13 +134,12 @@ def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
     for j, keys in enumerate(own):
         if not len(keys.times):
             continue
-        values[j], outs[j] = keys.at(t)
+        mine = np.searchsorted(t, keys.times)
+        values[j], outs[j] = keys.at(t, mine)
         ins[j] = outs[j]
-        ins[j, np.searchsorted(t, keys.times)] = keys.in_tangents  # slopes break only at a curve's own keys
-    values, ins, outs = values.T, ins.T, outs.T
+        ins[j, mine] = keys.in_tangents          # slopes break only at a curve's own keys
     keep = _changing(values, ins, outs)
-    return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32),
-                     *(np.ascontiguousarray(a[keep]) for a in (values, ins, outs)))
+    return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32), values[:, keep], ins[:, keep], outs[:, keep])
 
 
 def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
@@ -149,9 +154,8 @@ def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
         curve = timeline.curves[morph]
         inside = curve.support(t)          # neutral (0) everywhere else
         values[j, inside] = curve.value(t[inside])
-    values = values.T
     keep = _changing(values)
-    values = np.ascontiguousarray(values[keep])
+    values = values[:, keep]
     zeros = np.zeros_like(values)
     return Keyframes("LINEAR", morphs, t[keep].astype(np.float32), values, zeros, zeros)
 
@@ -159,14 +163,14 @@ def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
 def _changing(values: np.ndarray, ins: np.ndarray | None = None, outs: np.ndarray | None = None) -> np.ndarray:
     """Keep a key unless every morph is constant from the key before to the key
     after (flatness carries along a run, so neighbours decide). Without
-    tangents (LINEAR) equal values suffice."""
-    keep = np.ones(len(values), dtype=bool)
-    if len(values) <= 2:
+    tangents (LINEAR) equal values suffice. Arrays hold a row per morph."""
+    keep = np.ones(values.shape[1], dtype=bool)
+    if len(keep) <= 2:
         return keep
-    same = np.all(values[1:] == values[:-1], axis=1)          # key i+1 equals key i
+    same = np.all(values[:, 1:] == values[:, :-1], axis=0)          # key i+1 equals key i
     flat = same[:-1] & same[1:]
     if ins is not None:
-        moving = np.any(ins, axis=1) | np.any(outs, axis=1)
+        moving = np.any(ins, axis=0) | np.any(outs, axis=0)
         flat &= ~(moving[:-2] | moving[1:-1] | moving[2:])
     keep[1:-1] = ~flat
     return keep

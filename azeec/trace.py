@@ -30,9 +30,9 @@ def score_json(result) -> str:
         for k, t in enumerate(keys.times):
             t = float(t)
             active = [i for i, c in enumerate(sources) if c.envelope.start <= t <= c.envelope.end]
-            row = {"t": _r(t), "value": _r(keys.values[k, j])}
+            row = {"t": _r(t), "value": _r(keys.values[j, k])}
             if keys.interpolation == "CUBICSPLINE":
-                row["in"], row["out"] = _r(keys.in_tangents[k, j]), _r(keys.out_tangents[k, j])
+                row["in"], row["out"] = _r(keys.in_tangents[j, k]), _r(keys.out_tangents[j, k])
             row["from"] = active
             rows.append(row)
         morphs[morph] = {

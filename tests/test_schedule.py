@@ -412,6 +412,9 @@ def test_keys_shared_with_other_morphs_leave_each_curve_unchanged(compile_azee):
     own = {m: curve_keys(c) for m, c in timeline.curves.items()}
     shared = np.unique(np.concatenate([k.times for k in own.values()]))
     assert len(shared) > max(len(k.times) for k in own.values())
+    for keys in own.values():       # the shared-axis shortcut finds the same segments
+        fast = keys.at(shared, np.searchsorted(shared, keys.times))
+        assert all(np.array_equal(a, b) for a, b in zip(fast, keys.at(shared)))
     t = np.linspace(0.0, timeline.duration, 1500)
     seen = [track.weights(x) for x in t]
     for morph, keys in own.items():
