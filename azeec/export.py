@@ -82,14 +82,21 @@ def driven_columns(binding: Binding, keyframes: Keyframes, which: np.ndarray):
     place = {int(index): k for k, index in enumerate(used)}
     compact = np.zeros((len(used), keyframes.count), dtype=np.float64)
     for row, index, gain in binding.columns:
-        compact[place[index]] += gain * which[row]
+        target = compact[place[index]]
+        np.add(target, which[row] if gain == 1.0 else gain * which[row], out=target)
     return used, compact
 
 
 def overflow_warnings(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding]) -> list[Diagnostic]:
     """W302: a target driven by several morphs whose summed weight passes 1 at a key."""
     found = []
+    peaks = np.abs(keyframes.values).max(axis=1) if keyframes.count else np.zeros(len(keyframes.morphs))
     for b in bindings:
+        bound: dict[int, float] = {}
+        for row, index, gain in b.columns:
+            bound[index] = bound.get(index, 0.0) + abs(gain) * float(peaks[row])
+        if all(total <= 1.0 + 1e-6 for total in bound.values()):
+            continue        # no target can pass 1: the sum of its drivers' peaks does not
         used, values = driven_columns(b, keyframes, keyframes.values)
         for local, index in enumerate(used.tolist()):
             peak = int(np.argmax(values[local]))
@@ -141,11 +148,13 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
     cubic = keyframes.interpolation == "CUBICSPLINE"
     parts = (keyframes.in_tangents, keyframes.values, keyframes.out_tangents) if cubic else (keyframes.values,)
     for binding in bindings:
-        rows = []
-        for which in parts:
+        rows = None
+        for p, which in enumerate(parts):
             used, compact = driven_columns(binding, keyframes, which)
-            rows.append(compact.astype(np.float32))
-        stacked = np.stack(rows).transpose(2, 0, 1)     # keys x parts x driven targets (a view)
+            if rows is None:
+                rows = np.empty((len(parts), *compact.shape), dtype=np.float32)
+            rows[p] = compact
+        stacked = rows.transpose(2, 0, 1)               # keys x parts x driven targets (a view)
         output = add_accessor(**_output_fields(stacked, used, len(binding.target.names), add_view))
         animation["samplers"].append({"input": time_accessor, "output": output,
                                       "interpolation": keyframes.interpolation})
