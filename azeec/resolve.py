@@ -32,13 +32,19 @@ class Fragment:
     start: float
     end: float
 
-    def shifted(self, dt: float, scale: float = 1.0, pivot: float = 0.0) -> "Fragment":
-        def at(t: float) -> float:
-            return pivot + (t - pivot) * scale + dt
-        if dt == 0.0 and scale == 1.0:
-            return self
-        blocks = tuple(_retimed(b, start=at(b.start), end=at(b.end)) for b in self.blocks)
-        return Fragment(blocks, at(self.start), at(self.end))
+
+def _move(dt: float, scale: float = 1.0, pivot: float = 0.0):
+    """A move in time: stretched by `scale` about `pivot`, then shifted by `dt`."""
+    if dt == 0.0 and scale == 1.0:
+        return _stay
+
+    def at(t: float) -> float:
+        return pivot + (t - pivot) * scale + dt
+    return at
+
+
+def _stay(t: float) -> float:
+    return t
 
 
 def _retimed(block: Block, **changes) -> Block:
@@ -115,10 +121,10 @@ class Resolver:
         extents: list[tuple[float, float]] = []
         cursor = rest
         for index, fragment in enumerate(fragments):
-            placed = fragment.shifted(cursor - fragment.start)
-            blocks += [_retimed(b, utterance=index) for b in placed.blocks] if index else placed.blocks
-            extents.append((placed.start, placed.end))
-            cursor = placed.end + rest
+            at = _move(cursor - fragment.start)
+            blocks += [_retimed(b, start=at(b.start), end=at(b.end), utterance=index) for b in fragment.blocks]
+            extents.append((at(fragment.start), at(fragment.end)))
+            cursor = extents[-1][1] + rest
         duration = (extents[-1][1] + rest) if extents else 0.0
         if not duration <= MAX_DURATION:
             raise CompileError(error("E117", f"the animation would last {duration:.6g} s, longer than azeec's limit of "
@@ -369,16 +375,17 @@ class Resolver:
                 # mean the block before it
                 placed[label] = previous if previous is not None else EMPTY
                 continue
-            fragment = self._place(fragment, timing, placed, label)
+            at = self._place(fragment, timing, placed, label)
             self._placements += len(fragment.blocks)
             if self._placements > MAX_PLACEMENTS:
                 raise CompileError(error(
                     "E116", f"this input expands into too much work: more than {MAX_PLACEMENTS:,} block "
                     "placements in nested syncs", ctx.origin,
                     hint="nest fewer rules inside each other; docs/diagnostics.md lists azeec's limits"))
-            placed[label] = previous = fragment
-            extents.append(fragment)
-            blocks += [_retimed(b, label=f"{b.label}.{label}" if b.label else label) for b in fragment.blocks]
+            placed[label] = previous = Fragment((), at(fragment.start), at(fragment.end))   # its extent
+            extents.append(previous)
+            blocks += [_retimed(b, start=at(b.start), end=at(b.end), label=f"{b.label}.{label}" if b.label else label)
+                       for b in fragment.blocks]      # moved and labelled in one copy
         if not extents:
             return EMPTY
         start = min(f.start for f in extents)
@@ -432,7 +439,8 @@ class Resolver:
             parts.append((label, value, span, {}))
         return parts
 
-    def _place(self, fragment: Fragment, timing: dict, placed: dict[str, Fragment], label: str) -> Fragment:
+    def _place(self, fragment: Fragment, timing: dict, placed: dict[str, Fragment], label: str):
+        """The move that puts a sync's block where its timing specs say."""
         start = self._boundary(timing["start"], placed) if "start" in timing else None
         end = self._boundary(timing["end"], placed) if "end" in timing else None
         length = fragment.end - fragment.start
@@ -441,12 +449,12 @@ class Resolver:
                 raise CompileError(error("E109", f"block {label} would end {start - end:g} s before it starts",
                                          timing["end"].span))
             scale = (end - start) / length if length > 0 else 1.0
-            return fragment.shifted(start - fragment.start, scale, pivot=fragment.start)
+            return _move(start - fragment.start, scale, pivot=fragment.start)
         if start is not None:
-            return fragment.shifted(start - fragment.start)
+            return _move(start - fragment.start)
         if end is not None:
-            return fragment.shifted(end - fragment.end)
-        return fragment.shifted(-fragment.start)
+            return _move(end - fragment.end)
+        return _move(-fragment.start)
 
     def _boundary(self, spec: ast.Symbol, placed: dict[str, Fragment]) -> float:
         """'LABEL:start:offset or 'LABEL:end:offset, offset in seconds."""
