@@ -432,12 +432,14 @@ class MorphCurve:
         """Bounds on the combined weight: the largest sums of positive and of
         negative weights in force at once (a sweep over start and end events)."""
         def peak(weights_and_spans):
-            events = sorted((t, -w if end else w) for w, a, b in weights_and_spans for t, end in ((a, False), (b, True)))
-            level, best = 0.0, 0.0
-            for _, delta in events:
-                level += delta
-                best = max(best, level)
-            return best
+            """The highest level of a running sum over start (+w) and end (-w) events,
+            in time order, ends before starts at the same time."""
+            if not weights_and_spans:
+                return 0.0
+            w, a, b = (np.array(x, dtype=float) for x in zip(*weights_and_spans))
+            times, deltas = np.stack([a, b], axis=1).reshape(-1), np.stack([w, -w], axis=1).reshape(-1)
+            order = np.lexsort((deltas, times))
+            return max(0.0, float(np.max(np.cumsum(deltas[order]))))
         pool = [(c.weight, c.envelope.start, c.envelope.end) for c in self.own]
         pool += [(-c.weight, c.envelope.start, c.envelope.end) for c in self.borrowed]
         high = peak([(w, a, b) for w, a, b in pool if w > 0])
