@@ -195,11 +195,10 @@ class RampTable:
     """
 
     def __init__(self, contributions):
-        ramps = [r for c in contributions for r in c.envelope.ramps if r.v1 != r.v0]
-        self.t0 = np.array([r.t0 for r in ramps])
-        self.t1 = np.array([r.t1 for r in ramps])
-        self.rise = np.array([r.v1 - r.v0 for r in ramps])
-        self.ease = np.array([EASE_CODES[r.ease] for r in ramps], dtype=np.int8)
+        rows = np.array([(r.t0, r.t1, r.v1 - r.v0, EASE_CODES[r.ease])
+                         for c in contributions for r in c.envelope.ramps if r.v1 != r.v0], dtype=float).reshape(-1, 4)
+        self.t0, self.t1, self.rise = (np.ascontiguousarray(rows[:, k]) for k in range(3))
+        self.ease = rows[:, 3].astype(np.int8)
         by_end = np.argsort(self.t1, kind="stable")
         self.ends_sorted = self.t1[by_end]
         self.done = np.concatenate(([0.0], np.cumsum(self.rise[by_end])))
@@ -266,14 +265,11 @@ class InForce:
     with a margin): lets a test that only matters where contributions overlap, or
     where their weights could pass a bound, run only there."""
 
-    def __init__(self, spans):
-        """spans: (start, end, amount) triples."""
-        starts = sorted((a, w) for a, _, w in spans)
-        ends = sorted((b, w) for _, b, w in spans)
-        self.starts = np.array([a for a, _ in starts])
-        self.ends = np.array([b for b, _ in ends])
-        self.began = np.concatenate(([0.0], np.cumsum([w for _, w in starts])))
-        self.ended = np.concatenate(([0.0], np.cumsum([w for _, w in ends])))
+    def __init__(self, starts: np.ndarray, ends: np.ndarray, amounts: np.ndarray):
+        by_start, by_end = np.argsort(starts, kind="stable"), np.argsort(ends, kind="stable")
+        self.starts, self.ends = starts[by_start], ends[by_end]
+        self.began = np.concatenate(([0.0], np.cumsum(amounts[by_start])))
+        self.ended = np.concatenate(([0.0], np.cumsum(amounts[by_end])))
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         return (self.began[np.searchsorted(self.starts, t + 4 * EPS, "right")]
@@ -408,24 +404,33 @@ class MorphCurve:
     def support(self, t: np.ndarray) -> np.ndarray:
         """Which of the sorted times t fall where some contribution is under way
         (outside, every envelope is neutral)."""
-        spans = sorted((c.envelope.start, c.envelope.end) for c in self.own + self.borrowed)
-        starts, ends = [], []
-        for a, b in spans:
-            if starts and a <= ends[-1]:
-                ends[-1] = max(ends[-1], b)
-            else:
-                starts.append(a)
-                ends.append(b)
-        lo = np.searchsorted(t, np.array(starts) - 4 * EPS, "left")
-        hi = np.searchsorted(t, np.array(ends) + 4 * EPS, "right")
+        starts, ends = self._stretches
+        lo = np.searchsorted(t, starts - 4 * EPS, "left")
+        hi = np.searchsorted(t, ends + 4 * EPS, "right")
         marks = np.zeros(len(t) + 1, dtype=np.int64)
         np.add.at(marks, lo, 1)
         np.add.at(marks, hi, -1)
         return np.cumsum(marks[:-1]) > 0
 
     @functools.cached_property
+    def _stretches(self) -> tuple[np.ndarray, np.ndarray]:
+        """Starts and ends of the stretches of time some contribution covers (touching
+        contributions make one stretch)."""
+        (a, b, _), (ba, bb, _) = self._spans
+        a, b = np.concatenate([a, ba]), np.concatenate([b, bb])
+        if not len(a):
+            return a, b
+        order = np.lexsort((b, a))
+        a, b = a[order], b[order]
+        reach = np.maximum.accumulate(b)
+        new = np.concatenate(([True], a[1:] > reach[:-1]))     # a stretch starts after all before it end
+        last = np.concatenate((new[1:], [True]))
+        return a[new], reach[last]
+
+    @functools.cached_property
     def _knots(self) -> tuple[float, ...]:
-        return tuple(sorted({k for c in self.own + self.borrowed for k in c.envelope.knots()}))
+        times = [t for c in self.own + self.borrowed for r in c.envelope.ramps for t in (r.t0, r.t1)]
+        return tuple(sorted_unique(times).tolist())
 
     @functools.cached_property
     def _extremes(self) -> tuple[float, float]:
@@ -450,15 +455,24 @@ class MorphCurve:
     def _in_force(self) -> dict[str, InForce]:
         """Raising and lowering weights under way (the antagonist's counted against the
         morph, as in the sum), and, per pool, contributions of each sign and their number."""
-        pool = [(c.envelope.start, c.envelope.end, c.weight) for c in self.own]
-        pool += [(c.envelope.start, c.envelope.end, -c.weight) for c in self.borrowed]
-        out = {"up": InForce([(a, b, max(w, 0.0)) for a, b, w in pool]),
-               "down": InForce([(a, b, min(w, 0.0)) for a, b, w in pool]),
-               "own": InForce([(c.envelope.start, c.envelope.end, 1.0) for c in self.own])}
-        for name, contributions in (("own", self.own), ("borrowed", self.borrowed)):
-            out[name + "+"] = InForce([(c.envelope.start, c.envelope.end, 1.0) for c in contributions if c.weight > 0])
-            out[name + "-"] = InForce([(c.envelope.start, c.envelope.end, 1.0) for c in contributions if c.weight < 0])
+        (a, b, w), (ba, bb, bw) = self._spans
+        starts, ends, pull = np.concatenate([a, ba]), np.concatenate([b, bb]), np.concatenate([w, -bw])
+        out = {"up": InForce(starts, ends, np.maximum(pull, 0.0)),
+               "down": InForce(starts, ends, np.minimum(pull, 0.0)),
+               "own": InForce(a, b, np.ones_like(w))}
+        for name, (a, b, w) in (("own", self._spans[0]), ("borrowed", self._spans[1])):
+            out[name + "+"] = InForce(a[w > 0], b[w > 0], np.ones(int(np.sum(w > 0))))
+            out[name + "-"] = InForce(a[w < 0], b[w < 0], np.ones(int(np.sum(w < 0))))
         return out
+
+    @functools.cached_property
+    def _spans(self):
+        """(starts, ends, weights) arrays of the own and of the borrowed contributions."""
+        def arrays(pool):
+            return (np.array([c.envelope.start for c in pool], dtype=float),
+                    np.array([c.envelope.end for c in pool], dtype=float),
+                    np.array([c.weight for c in pool], dtype=float))
+        return arrays(self.own), arrays(self.borrowed)
 
     def _may_pass(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Where the weights under way could take the sum above the morph's range, and below."""
