@@ -19,7 +19,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _pipeline import AZEEC, BENCH, ONE_SIGN, PY, fmt_s, machine, median, run_json, save, verify_stages, wall  # noqa: E402
+from _pipeline import AZEEC, BENCH, ONE_SIGN, PY, ROOT, fmt_s, machine, median, run_json, save, verify_stages, wall  # noqa: E402
 
 TARGET_S = 0.3
 AZEEC_MODULES = ("azeec.cli", "azeec.compiler", "azeec.library", "azeec.morphset", "azeec.parse", "azeec.resolve",
@@ -61,6 +61,17 @@ def importtime_runs(src: Path, out: Path, runs: int) -> dict:
                 total_s=median([sum(r.values()) for r in per_run]), slowest_self=slowest)
 
 
+def bytecode_state() -> dict:
+    """Whether azeec's modules have current bytecode (`make bytecode`, as pip writes it for
+    an installed package): without it every run compiles them from source."""
+    import importlib.util
+    modules = sorted((ROOT / "azeec").glob("*.py"))
+    stale = [m.name for m in modules
+             if not (Path(importlib.util.cache_from_source(str(m))).exists()
+                     and Path(importlib.util.cache_from_source(str(m))).stat().st_mtime >= m.stat().st_mtime)]
+    return dict(modules=len(modules), without_current_bytecode=stale)
+
+
 def run(runs: int = 15) -> dict:
     with tempfile.TemporaryDirectory(prefix="azeec-bench-") as tmp:
         src = Path(tmp) / "one.azee"
@@ -85,6 +96,7 @@ def run(runs: int = 15) -> dict:
         stage_split_matches_compile_source=verify_stages(),
         whole_wall_no_cache_s=median(no_cache), importtime=imports, info=children[0]["info"],
         third_party=sorted({m.split(".")[0] for m in children[0]["modules"]} - {"azeec", "_pipeline", "__main__"}),
+        bytecode=bytecode_state(),
     )
     data["pass"] = data["whole_wall_s"] <= TARGET_S
     return data
@@ -104,6 +116,9 @@ def table(d: dict) -> str:
         f"{k} {v * 1000:.0f} ms" for k, v in list(d["importtime"]["packages_s"].items())[:6]))
     lines.append("  slowest modules (self): " + ", ".join(
         f"{r['module']} {r['self_ms']:.1f} ms" for r in d["importtime"]["slowest_self"][:8]))
+    stale = d["bytecode"]["without_current_bytecode"]
+    lines.append(f"  bytecode: {'current for all' if not stale else f'MISSING for {len(stale)} of'} "
+                 f"{d['bytecode']['modules']} azeec modules" + (" (run `make bytecode`)" if stale else ""))
     return "\n".join(lines)
 
 

@@ -34,12 +34,14 @@ def summary(results: dict) -> list[tuple[str, str, str, str]]:
     sc = results.get("scaling")
     if isinstance(sc, dict) and "modes" in sc:
         for mode, m in sc["modes"].items():
-            ratio = m.get("ratio_10k_1k")
-            rows.append((f"scaling {mode}: 10k/1k cost ratio", f"{ratio:.1f}x" if ratio else "did not finish",
-                         "<= 12x", verdict(m.get("pass_ratio"))))
+            ratio, first = m.get("ratio_10k_1k"), m.get("ratio_10k_1k_first_runs")
+            rows.append((f"scaling {mode}: 10k/1k cost ratio",
+                         (f"{ratio:.1f}x (1st runs {first:.1f}x)" if first else f"{ratio:.1f}x") if ratio
+                         else "did not finish", "<= 12x", verdict(m.get("pass_ratio"))))
             r = m.get("rate_at_largest")
             if r:
-                rows.append((f"scaling {mode}: rule applications/s (N={r['n']})", f"{r['rate_per_s']:,.0f}/s",
+                rows.append((f"scaling {mode}: rule applications/s (N={r['n']})",
+                             f"{r['rate_per_s']:,.0f}/s (1st run {r['first_run_rate_per_s']:,.0f})",
                              f">= 5,000/s at N={max(sc['sizes'])}", verdict(m.get("pass_rate"))))
     sz = results.get("size")
     if isinstance(sz, dict) and "bytes_per_s" in sz:
@@ -65,7 +67,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer runs; scaling up to N=1000")
     ap.add_argument("--skip-blender", action="store_true")
-    ap.add_argument("--scaling-timeout", type=float, default=120, help="seconds per N (default 120)")
+    ap.add_argument("--scaling-timeout", type=float, default=120, help="seconds per N and run (default 120)")
     a = ap.parse_args()
     runs = 10 if a.quick else 15
     sizes = (10, 100, 1000) if a.quick else scaling.SIZES
