@@ -44,11 +44,12 @@ class CurveKeys:
     values: np.ndarray
     in_tangents: np.ndarray
     out_tangents: np.ndarray
+    before: float = 0.0      # the value before the first key, seen from its left: the curve at rest
 
     def at(self, t: np.ndarray, where: np.ndarray | None = None):
         """Value and slope at sorted times t on the curve's own spline, so a key another
-        curve needs at t splits a segment without changing it. Before the first key and
-        after the last the curve rests, as every envelope does. `where`: the positions
+        curve needs at t splits a segment without changing it. Before the first key (at
+        `before`) and after the last the curve rests, as every envelope does. `where`: the positions
         of the curve's own keys in t, when t holds them all (a shared time axis)."""
         T = self.times
         if where is None:
@@ -70,6 +71,7 @@ class CurveKeys:
         dv = ((6 * u * u - 6 * u) * (v0 - v1) / h + (3 * u * u - 4 * u + 1) * m0 + (3 * u * u - 2 * u) * m1)
         value[inside] = np.where(flat, v0, v)
         slope[inside] = np.where(flat, 0.0, dv)
+        value[t < T[0]] = self.before
         return value, slope
 
 
@@ -108,7 +110,8 @@ def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
     times = sorted_unique(np.concatenate(keys))
     right = _on_times(times, starts, curve, 1.0)
     left = _on_times(times, ends, curve, -1.0)
-    return CurveKeys(times, right[0], left[1], right[1])
+    ins, outs = (np.where(np.abs(m) < 1e-12, 0.0, m) for m in (left[1], right[1]))   # rounding, not motion
+    return CurveKeys(times, right[0], ins, outs, float(left[0][0]) if len(times) else 0.0)
 
 
 def _on_times(times: np.ndarray, seen, curve: MorphCurve, side: float):

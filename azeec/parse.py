@@ -130,8 +130,9 @@ def _leaf_method(kind: str):
 
 class _Functional(_Builder):
     def call(self, items):
-        name, *args = items
-        return ast.Apply(_span(self.file, name), _rule_name(str(name)), tuple(args))
+        name, *args, close = items
+        return ast.Apply(_span(self.file, name), _rule_name(str(name)), tuple(args),
+                         (close.end_line, close.end_column))
 
     def bare_name(self, items):
         (name,) = items
@@ -139,9 +140,8 @@ class _Functional(_Builder):
 
     def named_arg(self, items):
         name, value = items
-        end = value.span
-        return ast.Arg(str(name).lstrip(":"), value,
-                       Span(self.file, name.line, name.column, end.end_line, end.end_column))
+        end = getattr(value, "closes_at", None) or (value.span.end_line, value.span.end_column)
+        return ast.Arg(str(name).lstrip(":"), value, Span(self.file, name.line, name.column, *end))
 
     def positional_arg(self, items):
         (value,) = items

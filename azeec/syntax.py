@@ -6,7 +6,7 @@ indented lines or `info-about(topic: x, info: y)`. Every node keeps its span.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .diagnostics import Span
 
@@ -67,9 +67,11 @@ class Arg:
 
 @dataclass(frozen=True)
 class Apply(Node):
-    """A rule, sign or native operator applied to its arguments."""
+    """A rule, sign or native operator applied to its arguments. `span` is the name;
+    `closes_at` (line, column) is just past the closing parenthesis, when written."""
     name: str
     args: tuple[Arg, ...] = ()
+    closes_at: tuple[int, int] | None = field(default=None, compare=False, repr=False)
 
 
 Expr = Number | String | Symbol | Ref | Bone | Site | Atom | Apply

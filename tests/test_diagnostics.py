@@ -217,3 +217,18 @@ def test_w302_target_weight_passes_one(tmp_path):
     src.write_text("key(1, cstr(morph('AU12, 1), morph('AU13, 1)))\n")
     status, stderr = cli("compile", src, "-o", tmp_path / "u.glb", "--avatar", avatar)
     assert status == 0 and "warning[W302]" in stderr, stderr
+
+
+@pytest.mark.parametrize("source, caret", [
+    ("info-about(topic: hier(), info: paris(), topic: with-surprise(neige()))\n",
+     " " * 41 + "^" * len("topic: with-surprise(neige())")),
+    ("info-about(\n  topic: hier(),\n  info: paris(\n  ),\n  topic: 3)\n", "  " + "^" * len("topic: 3")),
+])
+def test_a_named_argument_is_underlined_whole(tmp_path, source, caret):
+    """The caret under a named argument runs to the end of its value, a call's ")" included."""
+    src = tmp_path / "u.azee"
+    src.write_text(source)
+    status, stderr = cli("check", src)
+    assert status == 1 and "error[E110]" in stderr
+    underline = [line.split("|", 1)[1][1:] for line in stderr.splitlines() if "^" in line]
+    assert underline == [caret], stderr

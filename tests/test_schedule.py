@@ -444,3 +444,31 @@ def test_keys_follow_bends_between_knots(case, user_rules, tmp_path):
     assert all(np.min(np.abs(keys.times - b)) < 1e-6 for b in bends)
     t = np.linspace(knots[0], knots[-1], 6001)
     assert np.max(np.abs(keys.at(t)[0] - curve.value(t))) <= 1.5 * TOLERANCE
+
+
+def test_a_curve_rests_before_its_first_key_even_after_a_step():
+    """A curve that starts with a step holds its resting value, not the step's, at the
+    keys other curves put before it."""
+    from azeec.curves import Contribution, Envelope, MorphCurve, Ramp
+    from azeec.keys import cubic_keys
+    from azeec.schedule import Timeline
+
+    def contribution(ramps, weight):
+        return Contribution(Envelope(tuple(Ramp(*r) for r in ramps)), weight, "r", "o", "b")
+    early = MorphCurve("AU1", (contribution([(1.0, 1.5, 0, 1), (1.5, 2.0, 1, 0)], 1.0),))
+    step = MorphCurve("AU2", (contribution([(3.0, 3.0, 0, 0.8), (3.0, 3.5, 0.8, 0)], 0.8),))
+    keys = cubic_keys(Timeline(5.0, {"AU1": early, "AU2": step}))
+    row = keys.values[keys.morphs.index("AU2")]
+    assert keys.times[np.argmax(row)] == 3.0 and row.max() == pytest.approx(0.8)
+    assert np.all(row[keys.times < 3.0] == 0.0)
+
+
+def test_tangents_carry_no_rounding_noise():
+    """Slopes of a few 1e-16 are rounding, not motion: stored as 0 so flat stretches stay flat."""
+    from azeec.curves import Contribution, Envelope, MorphCurve, Ramp
+    from azeec.keys import curve_keys
+    ramps = (Ramp(0.2, 1.06, 0, -0.97, "quintic"), Ramp(1.12, 2.01, -0.97, 0, "quintic"))
+    curve = MorphCurve("AU43", (Contribution(Envelope(ramps), -0.97, "r", "o", "b"),), policy="max")
+    keys = curve_keys(curve)
+    for m in (keys.in_tangents, keys.out_tangents):
+        assert np.all((m == 0) | (np.abs(m) >= 1e-12))
