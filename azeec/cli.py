@@ -149,10 +149,13 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _report(diagnostics: list[Diagnostic], sources: Sources, quiet: bool = False) -> None:
-    for d in diagnostics:
-        if quiet and not d.is_error:
-            continue
-        print(render(d, sources), file=sys.stderr)
+    try:
+        for d in diagnostics:
+            if quiet and not d.is_error:
+                continue
+            print(render(d, sources), file=sys.stderr)
+    except BrokenPipeError:     # nobody reads the diagnostics any more; the exit status still says
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stderr.fileno())
 
 
 def _options(args, **extra):

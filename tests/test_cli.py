@@ -131,3 +131,22 @@ def test_rules_and_morphs_listings():
     rows = [line for line in morphs.stdout.splitlines() if re.match(r"^(AU\d|tongue_)", line)]
     assert len(rows) == 94
     assert any(line.startswith("AU43_L") and "Eye Close" in line for line in rows)
+
+
+def test_errors_keep_their_exit_status_when_nobody_reads_stderr(tmp_path):
+    """`azeec check bad.azee 2>&-`-like pipelines: a closed stderr must not turn exit 1 into 0."""
+    import os
+    import subprocess
+    import sys
+    src = tmp_path / "bad.azee"
+    src.write_text("no-such-rule(hot())\n")
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        for args in (["check", str(src)], ["compile", str(src), "-o", str(tmp_path / "bad.glb")]):
+            proc = subprocess.run([sys.executable, "-m", "azeec", *args], stderr=write, stdout=subprocess.DEVNULL,
+                                  timeout=120)
+            assert proc.returncode == 1, args
+    finally:
+        os.close(write)
+    assert not (tmp_path / "bad.glb").exists()
