@@ -152,7 +152,7 @@ def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
     if t[-1] < timeline.duration - 1e-9:
         t = np.append(t, timeline.duration)
     t = t.astype(np.float32).astype(np.float64)
-    values = np.zeros((len(morphs), len(t)))     # a row per morph
+    values = np.zeros((len(morphs), len(t)), dtype=np.float32)   # a row per morph, as the file stores it
     for j, morph in enumerate(morphs):
         curve = timeline.curves[morph]
         inside = curve.support(t)          # neutral (0) everywhere else
