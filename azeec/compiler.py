@@ -44,6 +44,10 @@ def _collector_paused():
     try:
         yield
     finally:
+        # What the compile keeps goes straight to the oldest generation (freeze, then
+        # unfreeze), so resuming the collector does not start by rescanning all of it.
+        gc.freeze()
+        gc.unfreeze()
         if was_enabled:
             gc.enable()
 
@@ -98,8 +102,10 @@ def _compile(text: str, file: str, options: Options, sources: Sources | None, ex
         from .export import bind, export_glb, overflow_warnings
 
         avatar = load_avatar(options.avatar)
-        uses = {m: list(dict.fromkeys(f"{c.rule} ({c.origin})" for c in curve.sources()))
-                for m, curve in result.timeline.curves.items()}
+        curves = result.timeline.curves
+
+        def uses(morph: str) -> list[str]:     # asked only for a morph the avatar lacks
+            return list(dict.fromkeys(f"{c.rule} ({c.origin})" for c in curves[morph].sources()))
         bindings, problems = bind(avatar, result.keyframes, options.profile, options.profile_file, uses)
         result.diagnostics += problems
         result.diagnostics += overflow_warnings(avatar, result.keyframes, bindings)

@@ -32,10 +32,10 @@ class Binding:
 
 
 def bind(avatar: Avatar, keyframes: Keyframes, profile: str | None = None, profile_file=None,
-         uses: dict[str, list[str]] | None = None, plan=None) -> tuple[list[Binding], list[Diagnostic]]:
-    """Map the keyframes' morph columns onto every mesh node that shows them, through a profile.
+         uses=None, plan=None) -> tuple[list[Binding], list[Diagnostic]]:
+    """Map the keyframes' morph rows onto every mesh node that shows them, through a profile.
 
-    `uses` names, per morph, the rule applications that drive it (for W301).
+    `uses(morph)` names the rule applications that drive a morph (for W301).
     """
     from .profiles import MISSING, plan as make_plan
 
@@ -58,7 +58,7 @@ def bind(avatar: Avatar, keyframes: Keyframes, profile: str | None = None, profi
     for m in keyframes.morphs:
         if plan.coverage[m].quality != MISSING:
             continue
-        rules = (uses or {}).get(m) or []
+        rules = uses(m) if uses is not None else []
         by = f"; used by {', '.join(rules[:5])}{' and more' if len(rules) > 5 else ''}" if rules else ""
         diagnostics.append(warning("W301", f"{avatar.source} has no morph target for {m} (profile {used}){by}; "
                                    "it will not move",

@@ -187,6 +187,7 @@ def test_a_compile_leaves_no_cycles_for_the_paused_collector():
     for _ in range(3):
         result = compile_source(source, "u.azee")
         assert result.glb and gc.isenabled()
+        assert gc.get_freeze_count() == 0            # nothing left outside the collector's reach
     del result
     assert gc.collect() == 0
     with pytest.raises(CompileError):
