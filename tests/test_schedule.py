@@ -218,6 +218,17 @@ def test_bad_combine_file_is_a_diagnostic(tmp_path):
 SOURCE = "big-threatening(hot())\nwith-worry(takes-a-while(hot()))\n"
 
 
+def worst_difference(seen: dict, timeline) -> float:
+    """The largest gap between three.js's morph influences and the scheduled weights."""
+    worst = 0.0
+    for sample in seen["samples"]:
+        expected = timeline.weights(sample["time"])
+        for mesh in sample["meshes"]:
+            for name, value in mesh["influences"].items():
+                worst = max(worst, abs(value - expected.get(name, 0.0)))
+    return worst
+
+
 def test_cubicspline_file_matches_the_curves_in_three_js(tmp_path):
     from azeec.cli import main
     src = tmp_path / "u.azee"
@@ -228,13 +239,7 @@ def test_cubicspline_file_matches_the_curves_in_three_js(tmp_path):
     result = compile_source(SOURCE, str(src), export=False)
     times = list(np.round(np.linspace(0.01, result.score.duration - 0.01, 60), 4))
     seen = jsbridge.viewer_samples(out, times)
-    worst = 0.0
-    for sample in seen["samples"]:
-        expected = result.timeline.weights(sample["time"])
-        for mesh in sample["meshes"]:
-            for name, value in mesh["influences"].items():
-                worst = max(worst, abs(value - expected.get(name, 0.0)))
-    assert worst < 1e-3
+    assert worst_difference(seen, result.timeline) < 1e-3
 
 
 def test_linear_file_matches_the_curves_at_its_samples_in_three_js(tmp_path):
@@ -247,13 +252,7 @@ def test_linear_file_matches_the_curves_at_its_samples_in_three_js(tmp_path):
     result = compile_source(SOURCE, str(src), Options(sample_fps=30), export=False)
     frames = [k / 30 for k in range(int(result.score.duration * 30))]
     seen = jsbridge.viewer_samples(out, frames[1:-1:3])
-    worst = 0.0
-    for sample in seen["samples"]:
-        expected = result.timeline.weights(sample["time"])
-        for mesh in sample["meshes"]:
-            for name, value in mesh["influences"].items():
-                worst = max(worst, abs(value - expected.get(name, 0.0)))
-    assert worst < 1e-3
+    assert worst_difference(seen, result.timeline) < 1e-3
 
 
 def test_flat_stretches_carry_no_keys():
