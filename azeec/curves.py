@@ -88,9 +88,6 @@ class Envelope:
         """Value and one-sided slope (side +1: right, -1: left) at sorted times t."""
         return _widen(t, self.eval_slice, side)
 
-    def knots(self) -> list[float]:
-        return [t for r in self.ramps for t in (r.t0, r.t1)]
-
 
 @dataclass(slots=True)
 class Contribution:
