@@ -1,3 +1,3 @@
-from .cli import run
+from azeec.cli.app import run
 
 run()

@@ -6,7 +6,7 @@ import gc
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .diagnostics import CompileError, Diagnostic, Sources
+from azeec.base.diagnostics import CompileError, Diagnostic, Sources
 
 
 @dataclass(frozen=True)
@@ -63,10 +63,10 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
 
 
 def _compile(text: str, file: str, options: Options, sources: Sources | None, export: bool) -> Result:
-    from .library import load_library
-    from .morphset import load_morphset
-    from .parse import parse
-    from .resolve import resolve
+    from azeec.data.library import load_library
+    from azeec.data.morphset import load_morphset
+    from azeec.language.parse import parse
+    from azeec.pipeline.resolve import resolve
 
     sources = sources if sources is not None else Sources()
     sources.add(file, text)
@@ -74,14 +74,14 @@ def _compile(text: str, file: str, options: Options, sources: Sources | None, ex
     try:
         library = load_library(list(options.lexicons), list(options.rules))
     except CompileError as exc:   # quote the user's lexicon/rules lines under their errors, as they were read
-        from .limits import text_read
+        from azeec.base.limits import text_read
         for path in (*options.lexicons, *options.rules):
             if any(d.span and d.span.file == str(path) for d in exc.diagnostics) and text_read(path) is not None:
                 sources.add(str(path), text_read(path))
         raise
     if options.combine is not None:
-        from .library import set_combine
-        from .limits import MAX_PROFILE_BYTES, read_text
+        from azeec.data.library import set_combine
+        from azeec.base.limits import MAX_PROFILE_BYTES, read_text
         set_combine(library, read_text(options.combine, "combination file", MAX_PROFILE_BYTES), str(options.combine))
     for name, body in library.sources.items():
         sources.add(name, body)
@@ -89,18 +89,18 @@ def _compile(text: str, file: str, options: Options, sources: Sources | None, ex
     result.diagnostics += library.diagnostics
     result.module = parse(text, file, options.notation)
     if not result.module.utterances:
-        from .diagnostics import Span, error
+        from azeec.base.diagnostics import Span, error
         raise CompileError(error("E013", "nothing to animate: the file holds no utterance" +
                                  (" (only comments)" if text.strip() else " (it is empty)"), Span(file, 1, 1),
                                  hint="write an utterance, such as big-threatening(hot())"))
     result.score = resolve(result.module, library, morphset, {file}, rest=options.rest)
     result.diagnostics += result.score.diagnostics
     if options.blinks:
-        from .blinks import with_blinks
+        from azeec.pipeline.blinks import with_blinks
         result.score = with_blinks(result.score, [u.span for u in result.module.utterances])
 
-    from .keys import bone_keys, cubic_keys, linear_keys, sampled_keys
-    from .schedule import DEFAULT_COMBINE, schedule
+    from azeec.pipeline.keys import bone_keys, cubic_keys, linear_keys, sampled_keys
+    from azeec.pipeline.schedule import DEFAULT_COMBINE, schedule
 
     combine_file = str(options.combine) if options.combine is not None else DEFAULT_COMBINE
     result.timeline = schedule(result.score, library, morphset, options.link_gap, combine_file)
@@ -115,9 +115,9 @@ def _compile(text: str, file: str, options: Options, sources: Sources | None, ex
     result.keyframes = keys_of(result.timeline)
     result.rotations = bone_keys(result.timeline)
     if export:
-        from .avatar import load_avatar
-        from .export import bind, export_glb, overflow_warnings, with_eye_looks
-        from .joints import eye_morph_curves, find_rig, local_rotations, missing_bone_warnings
+        from azeec.gltf.avatar import load_avatar
+        from azeec.gltf.export import bind, export_glb, overflow_warnings, with_eye_looks
+        from azeec.pipeline.joints import eye_morph_curves, find_rig, local_rotations, missing_bone_warnings
 
         avatar = load_avatar(options.avatar)
         curves = result.timeline.curves
@@ -148,8 +148,8 @@ def _compile(text: str, file: str, options: Options, sources: Sources | None, ex
 
 def _sampling_within_budget(timeline, fps: float) -> None:
     """E116 before --sample builds its keys: a row of samples per moving morph."""
-    from .diagnostics import error
-    from .limits import MAX_SAMPLES
+    from azeec.base.diagnostics import error
+    from azeec.base.limits import MAX_SAMPLES
 
     samples = (timeline.duration * fps + 2) * max(1, len(timeline.curves))
     if samples > MAX_SAMPLES:
@@ -161,6 +161,6 @@ def _sampling_within_budget(timeline, fps: float) -> None:
 
 def compile_file(path: Path, options: Options = Options(), sources: Sources | None = None,
                  export: bool = True) -> Result:
-    from .limits import read_text
+    from azeec.base.limits import read_text
     text = read_text(path)
     return compile_source(text, str(path), options, sources, export)

@@ -33,7 +33,7 @@ def facial_rules() -> list[str]:
     """The library's facial rules: rules whose only required parameter is the signed content
     and whose application `rule(hot())` puts at least one face block in the score."""
     from azeec.compiler import compile_source
-    from azeec.library import load_library
+    from azeec.data.library import load_library
     found = []
     for name, rule in sorted(load_library().rules.items()):
         required = [p for p in rule.params if p.default is None]
@@ -71,19 +71,19 @@ def median(xs):
 
 # (module, function, stage): the pipeline's stage functions, as compile_source calls them.
 STAGE_FUNCTIONS = (
-    ("azeec.library", "load_library", "library"),
-    ("azeec.parse", "_parser", "grammar build (Lark)"),
-    ("azeec.parse", "parse", "parse"),
-    ("azeec.morphset", "load_morphset", "morphset"),
-    ("azeec.resolve", "resolve", "resolve"),
-    ("azeec.schedule", "schedule", "schedule"),
-    ("azeec.keys", "linear_keys", "keys"),
-    ("azeec.keys", "cubic_keys", "keys"),
-    ("azeec.keys", "sampled_keys", "keys"),
-    ("azeec.avatar", "load_avatar", "avatar load"),
-    ("azeec.export", "bind", "bind"),
-    ("azeec.export", "overflow_warnings", "export"),
-    ("azeec.export", "export_glb", "export"),
+    ("azeec.data.library", "load_library", "library"),
+    ("azeec.language.parse", "_parser", "grammar build (Lark)"),
+    ("azeec.language.parse", "parse", "parse"),
+    ("azeec.data.morphset", "load_morphset", "morphset"),
+    ("azeec.pipeline.resolve", "resolve", "resolve"),
+    ("azeec.pipeline.schedule", "schedule", "schedule"),
+    ("azeec.pipeline.keys", "linear_keys", "keys"),
+    ("azeec.pipeline.keys", "cubic_keys", "keys"),
+    ("azeec.pipeline.keys", "sampled_keys", "keys"),
+    ("azeec.gltf.avatar", "load_avatar", "avatar load"),
+    ("azeec.gltf.export", "bind", "bind"),
+    ("azeec.gltf.export", "overflow_warnings", "export"),
+    ("azeec.gltf.export", "export_glb", "export"),
 )
 
 
@@ -142,7 +142,7 @@ def run_stages(text: str, file: str, options=None, output: Path | None = None) -
     """One real compile_source run, split by stage; returns (seconds per stage, info).
     "compile_source (rest)" is compile_source's own time outside the stage functions."""
     from azeec.compiler import Options, compile_source
-    from azeec.output import write_atomic
+    from azeec.base.output import write_atomic
     options = options or Options()
     timer = StageTimer()
     try:

@@ -17,10 +17,10 @@ def lap(name):
     mark = now
 
 
-import azeec.cli  # noqa: E402,F401  (what the `azeec` script loads before any command)
-lap("imports: azeec.cli")
-import azeec.compiler, azeec.library, azeec.morphset, azeec.parse, azeec.resolve  # noqa: E401,E402
-import azeec.keys, azeec.schedule, azeec.avatar, azeec.export, azeec.output  # noqa: E401,E402
+import azeec.cli.app  # noqa: E402,F401  (what the `azeec` script loads before any command)
+lap("imports: azeec.cli.app")
+import azeec.compiler, azeec.data.library, azeec.data.morphset, azeec.language.parse, azeec.pipeline.resolve  # noqa: E401,E402
+import azeec.pipeline.keys, azeec.pipeline.schedule, azeec.gltf.avatar, azeec.gltf.export, azeec.base.output  # noqa: E401,E402
 lap("imports: stage modules (+ numpy, lark, ...)")
 import json  # noqa: E402
 from pathlib import Path  # noqa: E402

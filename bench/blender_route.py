@@ -60,9 +60,9 @@ def bpy_python(install: bool = True) -> tuple[Path | None, str]:
 
 def job_for(text: str, workdir: Path, method: str) -> tuple[Path, dict]:
     """The keys azeec's `--sample 30` compile writes, per avatar shape key, as a job file."""
-    from azeec.avatar import builtin_avatar_bytes, load_avatar
+    from azeec.gltf.avatar import builtin_avatar_bytes, load_avatar
     from azeec.compiler import Options, compile_source
-    from azeec.export import bind, weight_matrix
+    from azeec.gltf.export import bind, weight_matrix
 
     result = compile_source(text, "route.azee", Options(sample_fps=FPS), export=False)
     keyframes = result.keyframes

@@ -33,7 +33,7 @@ def glb_json(data: bytes) -> dict:
 
 
 def measure(text: str, file: str, mode: str) -> dict:
-    from azeec.avatar import builtin_avatar_bytes
+    from azeec.gltf.avatar import builtin_avatar_bytes
     from azeec.compiler import Options, compile_source
     avatar = builtin_avatar_bytes()
     result = compile_source(text, file, Options(**MODES[mode]))
@@ -52,7 +52,7 @@ def measure(text: str, file: str, mode: str) -> dict:
 
 
 def run(n: int = 1000) -> dict:
-    from azeec.avatar import builtin_avatar_bytes
+    from azeec.gltf.avatar import builtin_avatar_bytes
     rules = facial_rules()
     cases = {"one sign: " + ONE_SIGN.strip(): ONE_SIGN,
              f"every facial rule once ({len(rules)})": generate(len(rules), rules),

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from azeec.cli import main
-from azeec.inspect import read_glb, weight_tracks
+from azeec.cli.app import main
+from azeec.dev.inspect import read_glb, weight_tracks
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -197,7 +197,7 @@ def test_morph_deltas_are_quantised_shorts(avatar):
 def test_targets_carry_their_normal_change(avatar):
     """Each target's NORMAL deltas (normalized bytes on the POSITION's sparse indices) are the
     change of the smooth vertex normals the target causes, so viewers shade the morphed face."""
-    from azeec.render import load_model, vertex_normals
+    from azeec.dev.render import load_model, vertex_normals
     gl, blob = avatar.gl, avatar.blob
     tris = [p.triangles for p in load_model(GLB).primitives]
     starts = np.concatenate([[0], np.cumsum(np.bincount(avatar.part))])
@@ -683,7 +683,7 @@ def test_skin_weights_sum_to_one_and_eyes_ride_the_eye_joints(avatar, skin):
 
 def test_head_weight_fades_smoothly_down_the_neck(avatar, skin):
     """No crease: across any skin edge the share that follows `head` changes by < 5% per mm."""
-    from azeec.render import load_model
+    from azeec.dev.render import load_model
     tris = load_model(GLB).primitives[avatar.part_names.index("skin")].triangles
     e = np.unique(np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), 1), axis=0)
     f = skin.fraction(["head", "eye.L", "eye.R"])

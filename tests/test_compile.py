@@ -6,8 +6,8 @@ import pytest
 
 import jsbridge
 from azeec.compiler import compile_source
-from azeec.keys import LINEAR_TOLERANCE
-from azeec.morphset import load_morphset
+from azeec.pipeline.keys import LINEAR_TOLERANCE
+from azeec.data.morphset import load_morphset
 from conftest import ROOT
 
 AZEE94 = load_morphset().ids
@@ -173,7 +173,7 @@ def test_sample_and_cubic_are_exclusive(tmp_path):
 
 
 def test_the_example_compiles_to_a_valid_file(tmp_path):
-    from azeec.cli import main
+    from azeec.cli.app import main
     out = tmp_path / "bt.glb"
     assert main(["compile", str(ROOT / "examples" / "big-threatening.azee"), "-o", str(out)]) == 0
     vertical = tmp_path / "btv.glb"
@@ -201,7 +201,7 @@ def test_a_compile_leaves_no_cycles_for_the_paused_collector():
     """compile_source pauses the cyclic garbage collector; that is only safe while a
     compile frees everything by reference counting, and the collector is resumed."""
     import gc
-    from azeec.diagnostics import CompileError
+    from azeec.base.diagnostics import CompileError
     source = "big-threatening(no-worries(hot()))\nwith-chaos(continuously(hot()))\nwith-worry(takes-a-while(hot()))\n"
     compile_source(source, "warm.azee")                 # library, grammar and avatar caches
     gc.collect()

@@ -36,8 +36,8 @@ class Example:
 
 def expected_weights(result, times: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
     """The scheduler's weight of every target of every driven node at `times`."""
-    from azeec.avatar import load_avatar
-    from azeec.export import bind
+    from azeec.gltf.avatar import load_avatar
+    from azeec.gltf.export import bind
 
     avatar = load_avatar(None)
     bindings, _ = bind(avatar, result.keyframes)

@@ -1,5 +1,5 @@
-"""The fast curve core (azeec/curves.py) against the reference evaluator
-(azeec/curves_reference.py) on random scores: every policy, antagonists,
+"""The fast curve core (azeec/pipeline/curves.py) against the reference evaluator
+(azeec/pipeline/curves_reference.py) on random scores: every policy, antagonists,
 clamping, intermediate blocks, all motion templates, and the correctives
 (AU1+AU4, AU1+AU2+AU4, AU12+AU15: products of those curves)."""
 from __future__ import annotations
@@ -12,12 +12,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from azeec.curves_reference import reference_of
-from azeec.diagnostics import Span
-from azeec.library import builtin_library
-from azeec.morphset import load_morphset
-from azeec.schedule import schedule
-from azeec.score import Block, MorphConstraint, Motion, Score
+from azeec.pipeline.curves_reference import reference_of
+from azeec.base.diagnostics import Span
+from azeec.data.library import builtin_library
+from azeec.data.morphset import load_morphset
+from azeec.pipeline.schedule import schedule
+from azeec.data.constraints import MorphConstraint, Motion
+from azeec.pipeline.score import Block, Score
 
 CASES = int(os.environ.get("AZEEC_CURVE_CASES", "1000"))
 # The test run's cases are the same every run (a long run, AZEEC_CURVE_CASES=N, draws new ones):

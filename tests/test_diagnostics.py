@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from conftest import cli
-from azeec.diagnostics import CompileError
+from azeec.base.diagnostics import CompileError
 
 ROOT = Path(__file__).resolve().parent.parent
 CODE = re.compile(r"\b([EW]\d{3})\b")
@@ -109,7 +109,7 @@ def test_each_code(tmp_path, monkeypatch, code):
 
 
 def test_e008_file_too_large(tmp_path):
-    from azeec.limits import MAX_FILE_BYTES
+    from azeec.base.limits import MAX_FILE_BYTES
     src = tmp_path / "big.azee"
     src.write_bytes(b"hot()\n" * (MAX_FILE_BYTES // 6 + 1))
     status, stderr = cli("check", src)
@@ -129,8 +129,8 @@ def test_e009_out_of_memory_is_a_diagnostic(tmp_path, monkeypatch):
 
 
 def test_e116_expansion_budget(tmp_path, monkeypatch):
-    import azeec.resolve
-    monkeypatch.setattr(azeec.resolve, "MAX_PLACEMENTS", 50)
+    import azeec.pipeline.resolve
+    monkeypatch.setattr(azeec.pipeline.resolve, "MAX_PLACEMENTS", 50)
     src = tmp_path / "u.azee"
     src.write_text("big-threatening(" * 40 + "hot()" + ")" * 40 + "\n")
     status, stderr = cli("check", src)
@@ -147,8 +147,8 @@ def test_e305_plot_without_matplotlib(tmp_path, monkeypatch):
 
 
 def test_e401_and_e405_malformed_builtin_data():
-    from azeec.library import Library, _add_motions
-    from azeec.morphset import parse_morphset
+    from azeec.data.library import Library, _add_motions
+    from azeec.data.morphset import parse_morphset
     with pytest.raises(CompileError) as info:
         parse_morphset("[[morph]]\nid = 'AU1'\n", "morphsets/x.toml")
     assert info.value.diagnostics[0].code == "E401"

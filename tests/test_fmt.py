@@ -5,10 +5,10 @@ import re
 
 import pytest
 
-from azeec.diagnostics import CompileError
-from azeec.fmt import comments, format_text
-from azeec.parse import detect_notation, parse
-from azeec.syntax import shape
+from azeec.base.diagnostics import CompileError
+from azeec.language.fmt import comments, format_text
+from azeec.language.parse import detect_notation, parse
+from azeec.language.syntax import shape
 from conftest import ROOT, cli, run_cli
 
 FILES = sorted([*(ROOT / "examples").glob("*.azee"), *(ROOT / "templates").glob("*.azee"),

@@ -22,10 +22,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from azeec.cli import main
-from azeec.limits import RECURSION_LIMIT
+from azeec.cli.app import main
+from azeec.base.limits import RECURSION_LIMIT
 
-sys.setrecursionlimit(max(sys.getrecursionlimit(), RECURSION_LIMIT))   # as azeec.cli's worker sets it
+sys.setrecursionlimit(max(sys.getrecursionlimit(), RECURSION_LIMIT))   # as azeec.cli.app's worker sets it
 
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = 9                                                   # the @FUZZ tests below share the cases
@@ -169,7 +169,7 @@ def compile_with(tmp: Path, *options: str, source: str = "big-threatening(hot())
         except SystemExit as exc:
             code = exc.code
     if command == "compile" and code == 0:     # exit 0: a file azeec itself reads back
-        from azeec.avatar import load_avatar
+        from azeec.gltf.avatar import load_avatar
         load_avatar(tmp / "out.glb")
     return code, err.getvalue()
 

@@ -10,11 +10,11 @@ import pytest
 
 import jsbridge
 from azeec.compiler import compile_source
-from azeec.curves_reference import reference_quaternion
-from azeec.diagnostics import CompileError
-from azeec.inspect import accessor_array, read_glb
-from azeec.joints import aim, angle_between, load_joints, local_rotations, multiply, quaternions, rig
-from azeec.keys import ROTATION_TOLERANCE
+from azeec.pipeline.curves_reference import reference_quaternion
+from azeec.base.diagnostics import CompileError
+from azeec.dev.inspect import accessor_array, read_glb
+from azeec.pipeline.joints import aim, angle_between, load_joints, local_rotations, multiply, quaternions, rig
+from azeec.pipeline.keys import ROTATION_TOLERANCE
 
 BUDGET_BYTES_PER_S = 4096
 FORWARD = np.array([0.0, 0.0, 1.0])
@@ -195,7 +195,7 @@ def _expected(result, t: float) -> dict[int, np.ndarray]:
 
 
 def load_avatar_gltf():
-    from azeec.avatar import load_avatar
+    from azeec.gltf.avatar import load_avatar
     return load_avatar(None).gltf
 
 
@@ -350,7 +350,7 @@ def test_rotation_keys_fit_the_size_budget():
     rules = ["closer-look", "too-scared-to-look", "takes-a-while", "with-uncertainty", "something-sticks-out",
              "with-no-precision", "decidedly"]
     text = "".join(f"{r}(hot())\n" for r in rules) + "about-ref(irak(), loc: ^Rssp)\ninstance-of(pays(), irak())\n"
-    from azeec.avatar import builtin_avatar_bytes
+    from azeec.gltf.avatar import builtin_avatar_bytes
     result = compiled(text)
     per_second = (len(result.glb) - len(builtin_avatar_bytes())) / result.score.duration
     assert result.rotations and per_second <= BUDGET_BYTES_PER_S

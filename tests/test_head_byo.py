@@ -12,9 +12,9 @@ import pygltflib as g
 import pytest
 
 import jsbridge
-from azeec.avatar import load_avatar
+from azeec.gltf.avatar import load_avatar
 from azeec.compiler import Options, compile_source
-from azeec.joints import find_rig, multiply
+from azeec.pipeline.joints import find_rig, multiply
 from conftest import ROOT, run_cli
 from test_head import FORWARD, _file_rotations, _rotate
 
@@ -144,8 +144,8 @@ def test_avatar_without_joints_warns_and_avatar_check_reports_coverage(avatars, 
 
 
 def test_arkit_avatar_without_eye_joints_turns_its_eyes_by_morphs(tmp_path):
-    from azeec.inspect import read_glb, weight_tracks
-    from azeec.joints import load_joints
+    from azeec.dev.inspect import read_glb, weight_tracks
+    from azeec.pipeline.joints import load_joints
     avatar = builders.arkit_multimesh(tmp_path / "rpm.glb")
     assert "eye" not in find_rig(load_avatar(avatar).gltf).bones
     result = compile_source("about-ref(irak(), loc: ^Rssp)\n", "u.azee", Options(avatar=avatar))

@@ -199,7 +199,7 @@ def test_score_into_a_folder_fails_before_the_glb_is_touched(tmp_path):
 
 
 def test_output_into_azeecs_own_installed_data_is_refused(tmp_path):
-    from azeec.resources import PACKAGE
+    from azeec.base.resources import PACKAGE
     src = source(tmp_path)
     shipped = PACKAGE / "avatars" / "makehuman-bust.glb"
     before = shipped.read_bytes()
@@ -236,7 +236,7 @@ def test_a_buffer_swapped_for_a_link_is_never_followed(tmp_path):
 def test_a_buffer_race_loop_never_embeds_an_outside_file(tmp_path):
     """A thread swaps the buffer for a link to an outside file and back, as fast as it
     can, while azeec compiles: every compile either refuses or embeds the real buffer."""
-    from azeec.inspect import read_glb
+    from azeec.dev.inspect import read_glb
     avatar = builders.gltf_with_bin(tmp_path / "avatar")
     real = tmp_path / "avatar" / "avatar.bin"
     good = real.read_bytes()
@@ -341,10 +341,10 @@ def test_an_avatar_json_with_a_non_finite_number_is_refused(tmp_path, arkit_doc,
 def test_a_non_finite_weight_never_reaches_the_file():
     """The last net (E118), behind the input checks: export refuses NaN and infinity."""
     import numpy as np
-    from azeec.avatar import load_avatar
-    from azeec.diagnostics import CompileError
-    from azeec.export import bind, export_glb
-    from azeec.keys import Keyframes
+    from azeec.gltf.avatar import load_avatar
+    from azeec.base.diagnostics import CompileError
+    from azeec.gltf.export import bind, export_glb
+    from azeec.pipeline.keys import Keyframes
     avatar = load_avatar()
     for bad in (np.nan, np.inf):
         values = np.array([[0.0, bad, 0.0]])
@@ -484,7 +484,7 @@ def fsync_then_signal(fd):       # the signal arrives while the output is half w
     real_fsync(fd)
 os.fsync = fsync_then_signal
 sys.argv = ["azeec", "compile", {src!r}, "-o", {out!r}, "--emit-score", {score!r}]
-from azeec.cli import run
+from azeec.cli.app import run
 run()
 """
 
@@ -524,13 +524,13 @@ def test_a_long_key_with_a_short_period_is_refused_before_the_work(tmp_path, mot
 
 def test_four_hundred_overlapping_blocks_under_max(tmp_path):
     """400 AU43 blocks (policy max) all overlapping: every pair once took > 60 s (now ~2 s)."""
-    from azeec.inspect import read_glb
+    from azeec.dev.inspect import read_glb
     blocks = ", ".join(f"'B{i}, key({10 + i * 0.013:.3f}, cstr(morph('AU43, .{i % 9 + 1})))" for i in range(400))
     src = source(tmp_path, f"sync({blocks})\n")
     done = azeec_process("compile", src, "-o", tmp_path / "u.glb", text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     assert 1 <= done.stderr.count("warning[W202]") <= 21 and "not shown" in done.stderr
-    from azeec.inspect import weight_tracks
+    from azeec.dev.inspect import weight_tracks
     (track,) = weight_tracks(*read_glb((tmp_path / "u.glb").read_bytes()), 0)
     assert track.weights(5.5)["AU43"] == pytest.approx(0.9, abs=1e-6)    # the strongest of the 400 holds
 
@@ -565,13 +565,13 @@ def test_two_thousand_utterances_with_the_score(tmp_path):
 
 
 def test_avatars_and_profiles_have_a_size_limit(tmp_path, monkeypatch):
-    import azeec.limits
+    import azeec.base.limits
     avatar = builders.gltf_with_bin(tmp_path / "avatar")
     size = avatar.stat().st_size
-    monkeypatch.setattr(azeec.limits, "MAX_AVATAR_BYTES", size + 100)   # the .gltf fits, its buffer does not
+    monkeypatch.setattr(azeec.base.limits, "MAX_AVATAR_BYTES", size + 100)   # the .gltf fits, its buffer does not
     status, stderr = cli("compile", source(tmp_path), "--avatar", avatar, "-o", tmp_path / "u.glb")
     assert status == 1 and "error[E008]" in stderr and "buffer 0" in stderr, stderr
-    monkeypatch.setattr(azeec.limits, "MAX_AVATAR_BYTES", size - 1)
+    monkeypatch.setattr(azeec.base.limits, "MAX_AVATAR_BYTES", size - 1)
     status, stderr = cli("compile", source(tmp_path), "--avatar", avatar, "-o", tmp_path / "u.glb")
     assert status == 1 and "error[E008]" in stderr and "avatar" in stderr, stderr
     profile = tmp_path / "p.toml"

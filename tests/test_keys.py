@@ -15,9 +15,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from azeec.compiler import Options, compile_source
-from azeec.curves import EASES, POLICIES, Contribution, Envelope, MorphCurve, Ramp
-from azeec.keys import LINEAR_TOLERANCE, linear_keys
-from azeec.schedule import Timeline
+from azeec.pipeline.curves import EASES, POLICIES, Contribution, Envelope, MorphCurve, Ramp
+from azeec.pipeline.keys import LINEAR_TOLERANCE, linear_keys
+from azeec.pipeline.schedule import Timeline
 from conftest import ROOT
 
 F32 = np.float32
@@ -117,7 +117,7 @@ def utterances(draw):
 @given(utterances(), st.sampled_from([0.0, 0.4]))
 def test_the_written_file_stays_within_tolerance_on_random_scores(source, link_gap):
     """What a player reads from the .glb (every target of the avatar), against the scheduler."""
-    from azeec.inspect import read_glb, weight_tracks
+    from azeec.dev.inspect import read_glb, weight_tracks
     result = compile_source(source, "u.azee", Options(link_gap=link_gap))
     doc, blob = read_glb(result.glb)
     (track,) = weight_tracks(doc, blob)

@@ -8,10 +8,10 @@ import json
 import pytest
 
 from azeec.compiler import Options, compile_source
-from azeec.diagnostics import CompileError, nearest
-from azeec.library import load_library
-from azeec.parse import detect_notation, parse
-from azeec.syntax import shape
+from azeec.base.diagnostics import CompileError, nearest
+from azeec.data.library import load_library
+from azeec.language.parse import detect_notation, parse
+from azeec.language.syntax import shape
 from conftest import cli
 
 

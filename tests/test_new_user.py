@@ -240,7 +240,7 @@ def _options(parser) -> dict[str, set[str]]:
 
 
 def test_help_and_readme_list_every_option_and_exit_code():
-    from azeec.cli import build_parser
+    from azeec.cli.app import build_parser
     parser = build_parser()
     readme = (ROOT / "README.md").read_text("utf-8")
     for command, options in _options(parser).items():
@@ -294,7 +294,7 @@ def test_the_plot_keeps_curves_labels_and_legend_in_sight():
     import numpy as np
 
     from azeec.compiler import compile_source
-    from azeec.plot import plot_figure
+    from azeec.cli.plot import plot_figure
     source = ("sync('A, key(1, cstr(morph('AU12, .5), morph('AU13, .5), morph('AU6, .5))), "
               "'B, key(3, cstr(morph('AU1, .4))), 'start, 'A:end:-0.2)\nwith-chaos(continuously(hot()))\n")
     result = compile_source(source, "u.azee", export=False)

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from azeec.cli import main
-from azeec.fmt import format_text
-from azeec.inspect import read_glb, weight_tracks
-from azeec.parse import detect_notation, parse
-from azeec.syntax import shape
+from azeec.cli.app import main
+from azeec.language.fmt import format_text
+from azeec.dev.inspect import read_glb, weight_tracks
+from azeec.language.parse import detect_notation, parse
+from azeec.language.syntax import shape
 from conftest import ROOT, cli
 
 PUBLISHED = ROOT / "tests" / "published"
@@ -166,10 +166,10 @@ def test_check_reports_an_unknown_morph_in_an_unused_rule_of_a_rules_file(tmp_pa
 def test_resolve_evaluates_checked_nodes_without_reading_operators_again(monkeypatch):
     """The library's operators are read once, when it loads: compiling an application
     checks the utterance only, not the rule bodies."""
-    from azeec import checker
+    from azeec.data import checker
     from azeec.compiler import compile_source
-    from azeec.library import load_library
-    from azeec.nodes import KeyNode, SyncNode
+    from azeec.data.library import load_library
+    from azeec.data.nodes import KeyNode, SyncNode
 
     body = load_library().rules["no-worries"].body
     assert isinstance(body, SyncNode) and [b.label for b in body.blocks] == ["SIG", "MOUTH"]

@@ -1,4 +1,4 @@
-"""The renderer's CPU skinning (azeec/render.py): the built-in bust posed by its joints.
+"""The renderer's CPU skinning (azeec/dev/render.py): the built-in bust posed by its joints.
 
 Pure numpy (no moderngl): the positions a render of a turned head would draw.
 """
@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from azeec import render
+from azeec.dev import render
 
 GLB = Path(__file__).resolve().parents[1] / "avatars" / "makehuman-bust.glb"
 

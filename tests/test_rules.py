@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 
 import jsbridge
-from azeec.cli import main
+from azeec.cli.app import main
 from azeec.compiler import Options, compile_source
-from azeec.inspect import read_glb, weight_tracks
-from azeec.joints import load_joints
-from azeec.library import load_library
-from azeec.morphset import load_morphset
+from azeec.dev.inspect import read_glb, weight_tracks
+from azeec.pipeline.joints import load_joints
+from azeec.data.library import load_library
+from azeec.data.morphset import load_morphset
 from conftest import ROOT
 
 @functools.cache
@@ -63,11 +63,11 @@ SAMPLES = 801
 def _library_once(monkeypatch):
     """Parse the templates once for the whole file: compile_source loads the
     library at every call, which would dominate the run time here."""
-    import azeec.library
+    import azeec.data.library
 
     def load(extra_lexicons=(), extra_rules=()):
         return library() if not extra_lexicons and not extra_rules else load_library(extra_lexicons, extra_rules)
-    monkeypatch.setattr(azeec.library, "load_library", load)
+    monkeypatch.setattr(azeec.data.library, "load_library", load)
 
 
 @functools.cache
@@ -112,9 +112,9 @@ def apex(source: str):
 @functools.cache
 def resolved(source: str):
     """The score only (parse and resolve), for the timing checks of many utterances."""
-    from azeec.morphset import load_morphset
-    from azeec.parse import parse
-    from azeec.resolve import resolve
+    from azeec.data.morphset import load_morphset
+    from azeec.language.parse import parse
+    from azeec.pipeline.resolve import resolve
 
     return resolve(parse(source, "u.azee"), library(), load_morphset(), {"u.azee"})
 

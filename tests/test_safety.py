@@ -15,10 +15,10 @@ from pathlib import Path
 
 import pytest
 
-from azeec.avatar import builtin_avatar_bytes, load_avatar
+from azeec.gltf.avatar import builtin_avatar_bytes, load_avatar
 from conftest import cli
-from azeec.diagnostics import CompileError
-from azeec.gltf_safety import uri_problem
+from azeec.base.diagnostics import CompileError
+from azeec.gltf.safety import uri_problem
 
 ROOT = Path(__file__).resolve().parent.parent
 FULL = bool(os.environ.get("AZEEC_FULL_LIMITS"))
@@ -117,7 +117,7 @@ def test_output_folder_not_writable_exits_3(tmp_path):
 
 # -- limits --------------------------------------------------------------------
 def test_nesting_at_the_limit_compiles_and_beyond_is_e007(tmp_path):
-    from azeec.limits import MAX_NESTING
+    from azeec.base.limits import MAX_NESTING
     src = tmp_path / "deep.azee"
     n = MAX_NESTING - 1    # sync levels + the sign = MAX_NESTING levels
     src.write_text("sync('A, " * n + "hot()" + ")" * n + "\n")
@@ -150,7 +150,7 @@ def test_deep_vertical_nesting(tmp_path):
 
 @pytest.mark.skipif(not FULL, reason="full-size limit run: AZEEC_FULL_LIMITS=1 (make fuzz)")
 def test_ten_megabytes_and_a_hundred_thousand_utterances(tmp_path):
-    from azeec.limits import MAX_FILE_BYTES
+    from azeec.base.limits import MAX_FILE_BYTES
     src = tmp_path / "big.azee"
     line = "big-threatening(hot())\n"
     src.write_text(line * 100_000)

@@ -206,7 +206,7 @@ def test_priority_policy_masks_the_lower_rule(user_rules, tmp_path):
 
 
 def test_bad_combine_file_is_a_diagnostic(tmp_path):
-    from azeec.diagnostics import CompileError
+    from azeec.base.diagnostics import CompileError
     policy = combine_file(tmp_path, 'default = "average"\n')
     with pytest.raises(CompileError) as caught:
         compiled("no-worries(hot())", combine=policy)
@@ -222,7 +222,7 @@ def worst_difference(seen: dict, timeline, times) -> float:
     """The largest gap between three.js's morph influences and the scheduled weights; every
     time asked for must come back with every morph of the set (a viewer returning nothing
     fails here, not silently)."""
-    from azeec.morphset import load_morphset
+    from azeec.data.morphset import load_morphset
     worst, compared = 0.0, 0
     assert [s["time"] for s in seen["samples"]] == pytest.approx(times)
     for sample in seen["samples"]:
@@ -237,7 +237,7 @@ def worst_difference(seen: dict, timeline, times) -> float:
 
 @pytest.mark.parametrize("interpolation", ["linear", "cubic"])
 def test_the_file_matches_the_curves_in_three_js(tmp_path, interpolation):
-    from azeec.cli import main
+    from azeec.cli.app import main
     src = tmp_path / "u.azee"
     src.write_text(SOURCE)
     out = tmp_path / "u.glb"
@@ -250,7 +250,7 @@ def test_the_file_matches_the_curves_in_three_js(tmp_path, interpolation):
 
 
 def test_linear_file_matches_the_curves_at_its_samples_in_three_js(tmp_path):
-    from azeec.cli import main
+    from azeec.cli.app import main
     src = tmp_path / "u.azee"
     src.write_text(SOURCE)
     out = tmp_path / "u.glb"
@@ -284,7 +284,7 @@ def test_flat_stretches_carry_no_keys():
 # -- traceability and plot ---------------------------------------------------
 
 def test_emit_score_traces_every_key_to_its_rule(tmp_path):
-    from azeec.cli import main
+    from azeec.cli.app import main
     src = tmp_path / "u.azee"
     src.write_text("no-worries(hot())\n")
     score = tmp_path / "score.json"
@@ -351,7 +351,7 @@ def test_negative_weight_without_antagonist_warns():
 
 
 def test_tiny_period_is_refused():
-    from azeec.diagnostics import CompileError
+    from azeec.base.diagnostics import CompileError
     with pytest.raises(CompileError) as caught:
         compiled("sync('A, key(1, 'motion, 'oscillate, 'period, 1e-9, cstr(morph('AU34, .5))))")
     assert caught.value.diagnostics[0].code == "E109"
@@ -364,7 +364,7 @@ def test_tiny_period_is_refused():
     ('[priority]\nno-worries = nan\n', "finite"),
 ])
 def test_combine_file_mistakes_are_diagnosed(tmp_path, text, needle):
-    from azeec.diagnostics import CompileError
+    from azeec.base.diagnostics import CompileError
     with pytest.raises(CompileError) as caught:
         compiled("no-worries(hot())", combine=combine_file(tmp_path, text))
     (d,) = caught.value.diagnostics
@@ -386,7 +386,7 @@ def test_combine_file_accepts_aliases():
     ("sync('S, hot(), 'A, key(1, cstr(morph('AU12, .5))), 'start, 'S:start, 'start, 'S:end)", "timed twice"),
 ])
 def test_a_timing_given_twice_is_an_error(source, needle):
-    from azeec.diagnostics import CompileError
+    from azeec.base.diagnostics import CompileError
     with pytest.raises(CompileError) as caught:
         compiled(source)
     assert caught.value.diagnostics[0].code == "E109" and needle in caught.value.diagnostics[0].message
@@ -395,7 +395,7 @@ def test_a_timing_given_twice_is_an_error(source, needle):
 # -- key fitting ---------------------------------------------------------------
 
 def test_cubic_eases_are_keyed_at_their_knots_only():
-    from azeec.keys import curve_keys
+    from azeec.pipeline.keys import curve_keys
     curve = compiled(TWO_BLOCKS.format(gap=2.0), rest=1.0).timeline.curves["AU12"]
     keys = curve_keys(curve)
     knots = np.unique(np.asarray(curve.knots(), dtype=np.float32).astype(float))
@@ -407,7 +407,7 @@ def test_cubic_eases_are_keyed_at_their_knots_only():
 
 
 def test_sine_eases_are_subdivided_to_the_tolerance():
-    from azeec.keys import TOLERANCE, curve_keys
+    from azeec.pipeline.keys import TOLERANCE, curve_keys
     source = "sync('A, key(2, 'motion, 'sine, cstr(morph('AU12, .8))))"
     curve = compiled(source).timeline.curves["AU12"]
     keys = curve_keys(curve)
@@ -420,7 +420,7 @@ def test_sine_eases_are_subdivided_to_the_tolerance():
 def test_keys_shared_with_other_morphs_leave_each_curve_unchanged(compile_azee):
     """All morphs of a node share one sampler, so every curve gets keys at the others'
     times; those keys split its own segments without changing them."""
-    from azeec.keys import curve_keys
+    from azeec.pipeline.keys import curve_keys
     out = compile_azee(SOURCE, "--interpolation", "cubic")
     track = out.track()
     timeline = compile_source(SOURCE, "u.azee", export=False).timeline
@@ -442,7 +442,7 @@ def test_keys_shared_with_other_morphs_leave_each_curve_unchanged(compile_azee):
 def test_keys_follow_bends_between_knots(case, user_rules, tmp_path):
     """Where a sum reaches the clamp, a net weight crosses zero, or (max) one rule
     overtakes another, the curve bends between knots: that bend is found and keyed."""
-    from azeec.keys import TOLERANCE, curve_keys
+    from azeec.pipeline.keys import TOLERANCE, curve_keys
     if case == "clamp":
         result, morph = compiled("brows-up(brows-up(hot()))", rules=(user_rules,)), "AU2"
     elif case == "max":
@@ -464,9 +464,9 @@ def test_keys_follow_bends_between_knots(case, user_rules, tmp_path):
 def test_a_curve_rests_before_its_first_key_even_after_a_step():
     """A curve that starts with a step holds its resting value, not the step's, at the
     keys other curves put before it."""
-    from azeec.curves import Contribution, Envelope, MorphCurve, Ramp
-    from azeec.keys import cubic_keys
-    from azeec.schedule import Timeline
+    from azeec.pipeline.curves import Contribution, Envelope, MorphCurve, Ramp
+    from azeec.pipeline.keys import cubic_keys
+    from azeec.pipeline.schedule import Timeline
 
     def contribution(ramps, weight):
         return Contribution(Envelope(tuple(Ramp(*r) for r in ramps)), weight, "r", "o", "b")
@@ -480,8 +480,8 @@ def test_a_curve_rests_before_its_first_key_even_after_a_step():
 
 def test_tangents_carry_no_rounding_noise():
     """Slopes of a few 1e-16 are rounding, not motion: stored as 0 so flat stretches stay flat."""
-    from azeec.curves import Contribution, Envelope, MorphCurve, Ramp
-    from azeec.keys import curve_keys
+    from azeec.pipeline.curves import Contribution, Envelope, MorphCurve, Ramp
+    from azeec.pipeline.keys import curve_keys
     ramps = (Ramp(0.2, 1.06, 0, -0.97, "quintic"), Ramp(1.12, 2.01, -0.97, 0, "quintic"))
     curve = MorphCurve("AU43", (Contribution(Envelope(ramps), -0.97, "r", "o", "b"),), policy="max")
     keys = curve_keys(curve)

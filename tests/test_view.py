@@ -24,7 +24,7 @@ import pytest
 
 import jsbridge
 from azeec.compiler import Options, compile_file
-from azeec.diagnostics import CompileError, Sources, render
+from azeec.base.diagnostics import CompileError, Sources, render
 
 ROOT = Path(__file__).resolve().parent.parent
 SHOTS = ROOT / "out" / "view"
@@ -167,7 +167,7 @@ def server(tmp_path):
 
 
 def test_score_document_only_gains_fields():
-    from azeec.trace import score_doc
+    from azeec.pipeline.trace import score_doc
 
     sources = Sources()
     result = compile_file(ROOT / "examples" / "multi-vertical-side-info.azee", sources=sources, export=False)
@@ -195,7 +195,7 @@ def test_score_document_only_gains_fields():
 
 
 def test_score_document_renders_diagnostics_as_the_terminal():
-    from azeec.trace import score_doc
+    from azeec.pipeline.trace import score_doc
 
     sources = Sources()
     src = ROOT / "examples" / "big-threatening.azee"

@@ -34,7 +34,7 @@ class Apex:
 
 @functools.cache
 def library():
-    from azeec.library import load_library
+    from azeec.data.library import load_library
 
     return load_library()
 
@@ -124,7 +124,7 @@ def _slerp(a: np.ndarray, b: np.ndarray, u: float) -> np.ndarray:
 
 def file_rotations(doc, blob: bytes, t: float) -> dict[int, np.ndarray]:
     """Each rotation-animated node's rotation at t, LINEAR (slerp) as glTF plays it."""
-    from azeec.inspect import accessor_array
+    from azeec.dev.inspect import accessor_array
 
     anim = doc.animations[-1]
     out = {}
@@ -155,8 +155,8 @@ def rule_pose(rule: str, sign: str = SIGN) -> Pose:
     face) are strongest and hold still: apex_index over the joints' turns from rest, or over
     the morphs where no joint turns."""
     from azeec.compiler import compile_source
-    from azeec.inspect import read_glb, weight_tracks
-    from azeec.joints import angle_between
+    from azeec.dev.inspect import read_glb, weight_tracks
+    from azeec.pipeline.joints import angle_between
 
     source = pose_source(rule, sign)
     result = compile_source(source, f"<pose:{rule}>")

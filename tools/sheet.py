@@ -3,7 +3,7 @@
 The seed's Table 1.4 without the corpus stills. Every facial rule is compiled on a sign
 (`RULE(hot())`), its scheduled weights are taken at the apex, correctives included
 (tools/faces.py, as tests/test_faces.py measures them), and the bust is rendered with
-azeec/render.py (moderngl, EGL).
+azeec/dev/render.py (moderngl, EGL).
 
 Writes ``out/sheet/RULE.png`` (three tiles: neutral, apex front, apex three-quarter, under
 a header with the rule, its meaning and its strongest weights), ``out/sheet/overview.png``
@@ -99,7 +99,7 @@ def head_and_gaze(model, rules: list[str], sign: str, tile: int):
     """One page: each rule's head and gaze apex, front and three-quarter, labelled."""
     from PIL import Image
 
-    from azeec import render
+    from azeec.dev import render
     from tools.faces import rule_pose
 
     size = (tile, tile)
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from PIL import Image
 
-    from azeec import render
+    from azeec.dev import render
     from tools.avatar.landmarks import GLB
     from tools.faces import facial_rules, head_and_gaze_rules, rule_apex
 

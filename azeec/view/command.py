@@ -6,9 +6,9 @@ import sys
 import threading
 from pathlib import Path
 
-from ..compiler import Options
-from .session import Attempt, Session
-from .watch import Watcher
+from azeec.compiler import Options
+from azeec.view.session import Attempt, Session
+from azeec.view.watch import Watcher
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE, EXIT_OUTPUT = 0, 1, 2, 3
 
@@ -32,7 +32,7 @@ def run(source: Path, options: Options, port: int, static: Path | None, quiet: b
     session = Session(source, options)
     if static is not None:
         return _write_static(session, static, quiet, inputs)
-    from .server import PortError, ViewServer
+    from azeec.view.server import PortError, ViewServer
 
     try:
         server = ViewServer(session, port)
@@ -80,8 +80,8 @@ def _rebuilt(attempt: Attempt, changed: list[Path], source: Path, quiet: bool) -
 
 
 def _write_static(session: Session, output: Path, quiet: bool, inputs: list[Path]) -> int:
-    from ..output import same_file, write_atomic
-    from .page import static_html
+    from azeec.base.output import same_file, write_atomic
+    from azeec.view.page import static_html
 
     if any(same_file(p, output) for p in inputs):
         _say(f"azeec: error[E303]: refusing to write over an input file: {output}")

@@ -10,9 +10,9 @@ import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import parse_qs
 
-from .page import Asset, served_assets
-from .session import Session
-from .watch import Watcher
+from azeec.view.page import Asset, served_assets
+from azeec.view.session import Session
+from azeec.view.watch import Watcher
 
 HOST = "127.0.0.1"
 DEFAULT_PORT = 8130

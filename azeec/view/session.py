@@ -10,13 +10,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..compiler import Options, compile_file
-from ..diagnostics import CompileError, Diagnostic, Sources, render
+from azeec.compiler import Options, compile_file
+from azeec.base.diagnostics import CompileError, Diagnostic, Sources, render
 
 
 @dataclass(frozen=True)
 class Shown:
-    """A diagnostic as the terminal shows it (azeec.diagnostics.render)."""
+    """A diagnostic as the terminal shows it (azeec.base.diagnostics.render)."""
     severity: str
     code: str
     text: str
@@ -26,7 +26,7 @@ class Shown:
 class Good:
     version: int
     glb: bytes
-    score: dict          # azeec.trace.score_doc, with source lines and rendered diagnostics
+    score: dict          # azeec.pipeline.trace.score_doc, with source lines and rendered diagnostics
 
 
 @dataclass(frozen=True)
@@ -72,8 +72,8 @@ class Session:
 
     def build(self) -> Attempt:
         """Compile the input now; a good result replaces the one shown, a failed one does not."""
-        from ..limits import run_deep
-        from ..trace import score_doc
+        from azeec.base.limits import run_deep
+        from azeec.pipeline.trace import score_doc
 
         with self._building:
             sources = Sources()
@@ -137,7 +137,7 @@ class Session:
     def dependencies(self) -> list[Path]:
         """Every file a compile reads: the input, the user's lexicons, rules, combination,
         avatar (and a .gltf's own files) and profile, and azeec's shipped data."""
-        from ..resources import data, data_files
+        from azeec.base.resources import data, data_files
 
         o = self.options
         files = [self.source, *o.lexicons, *o.rules, *(p for p in (o.combine, o.avatar, o.profile_file) if p)]

@@ -155,7 +155,7 @@ class Face:
     def load(cls, path: Path = GLB, correctives: Path = CORRECTIVES) -> "Face":
         import pygltflib
 
-        from azeec.render import read_accessor
+        from azeec.dev.render import read_accessor
 
         gl = pygltflib.GLTF2().load(str(path))
         blob = gl.binary_blob()

@@ -1,0 +1,200 @@
+"""Input limits, and a deep stack for the stages that recurse.
+
+Every limit ends in a diagnostic, never a RecursionError or MemoryError
+traceback; docs/diagnostics.md ("Limits") lists them with measured costs.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+
+MAX_FILE_BYTES = 10 * 1024 * 1024   # an .azee source, a lexicon or a template file (E008)
+MAX_NESTING = 10_000                # levels of nesting in one expression (E007)
+MAX_AVATAR_BYTES = 512 * 1024 * 1024  # an avatar .glb/.gltf and its buffers and images, together (E008)
+MAX_PROFILE_BYTES = 1024 * 1024     # a --profile-file or --combine TOML (E008)
+
+# Resolve walks the syntax tree recursively, a handful of Python frames per
+# level. The pipeline runs in a worker thread whose stack and recursion limit
+# are sized for MAX_NESTING levels (plus the templates' own depth).
+FRAMES_PER_LEVEL = 8
+RECURSION_LIMIT = MAX_NESTING * FRAMES_PER_LEVEL + 10_000
+STACK_BYTES = 512 * 1024 * 1024     # reserved address space; only touched pages cost memory
+# What a compile maps besides that stack (numpy, lark, the avatar: 180 MB for one sign).
+# Under a tight ulimit -v the stack shrinks (to a quarter, a sixteenth) to leave this free.
+HEADROOM_BYTES = 320 * 1024 * 1024
+
+
+def run_deep(fn, *args, **kwargs):
+    """fn(*args, **kwargs) in a thread with a stack deep enough for MAX_NESTING;
+    its result is returned and its exception re-raised here. Where the address
+    space is tight (ulimit -v) the stack shrinks, and the recursion limit with it,
+    down to the calling thread's own: deep inputs then end in E007, never a crash."""
+    outcome: dict[str, object] = {}
+
+    def body():
+        try:
+            outcome["value"] = fn(*args, **kwargs)
+        except BaseException as exc:  # re-raised in the calling thread
+            outcome["error"] = exc
+
+    own_limit = sys.getrecursionlimit()
+    previous = threading.stack_size()
+    worker = None
+    room = _address_space_left()
+    for share in (1, 4, 16):
+        if room is not None and STACK_BYTES // share > room - HEADROOM_BYTES:
+            continue
+        try:
+            threading.stack_size(STACK_BYTES // share)
+            sys.setrecursionlimit(max(own_limit, RECURSION_LIMIT // share))
+            worker = threading.Thread(target=body, name="azeec-compile", daemon=True)
+            worker.start()
+            break
+        except (ValueError, RuntimeError, MemoryError):   # refused, or no address space for it
+            worker = None
+        finally:
+            threading.stack_size(previous)
+    if worker is None:
+        sys.setrecursionlimit(own_limit)
+        return fn(*args, **kwargs)
+    while worker.is_alive():
+        worker.join(0.2)   # stays interruptible by Ctrl-C
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome.get("value")
+
+
+def _address_space_left() -> int | None:
+    """Bytes of address space this process may still map (ulimit -v), or None."""
+    try:
+        import os
+        import resource
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft == resource.RLIM_INFINITY:
+            return None
+        with open("/proc/self/statm", encoding="ascii") as statm:
+            used = int(statm.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+        return soft - used
+    except (ImportError, OSError, ValueError, IndexError):
+        return None
+
+
+_READ: dict[tuple[int, int], str] = {}   # every user file this run read: (device, inode) -> its name
+_TEXTS: dict[str, str] = {}               # the text files among them, by the name they were given
+
+
+def inputs_read() -> dict[tuple[int, int], str]:
+    """The files read since the last `forget_reads`: no output may replace one."""
+    return dict(_READ)
+
+
+def forget_reads() -> None:
+    _READ.clear()
+    _TEXTS.clear()
+
+
+def text_read(path) -> str | None:
+    """The text of a user's file as read_text read it: quoted under its errors, never read again."""
+    return _TEXTS.get(str(path))
+
+
+def read_input(path, limit: int, what: str = "", dir_fd: int | None = None) -> bytes:
+    """A user's file, opened once: without blocking (a FIFO is refused, not waited
+    for), checked as a regular file of at most `limit` bytes on the descriptor
+    that is then read. E301 unreadable or not a file, E008 too large."""
+    import errno
+    import os
+    import stat
+
+    from azeec.base.diagnostics import CompileError, error
+
+    label = f"{what} {path}" if what else str(path)
+    flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0) | (os.O_NOFOLLOW if dir_fd is not None else 0)
+    try:
+        fd = os.open(path, flags, dir_fd=dir_fd)
+    except OSError as exc:
+        why = "it is a symbolic link (not followed)" if exc.errno == errno.ELOOP and dir_fd is not None \
+            else exc.strerror or str(exc)
+        raise CompileError(error("E301", f"cannot read {label}: {why}")) from None
+    except ValueError as exc:   # a NUL in the name
+        raise CompileError(error("E301", f"cannot read {label}: {exc}")) from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
+            raise CompileError(error("E301", f"cannot read {label}: it is {kind}"))
+        if info.st_size > limit:
+            raise _too_large(label, path, limit)
+        _READ[(info.st_dev, info.st_ino)] = str(path)
+        os.set_blocking(fd, True)
+        chunks, size = [], 0
+        while True:
+            chunk = os.read(fd, min(limit + 1 - size, 1 << 24) or 1)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+            if size > limit:     # it grew while read
+                raise _too_large(label, path, limit)
+        return b"".join(chunks)
+    except OSError as exc:
+        raise CompileError(error("E301", f"cannot read {label}: {exc.strerror or exc}")) from None
+    finally:
+        os.close(fd)
+
+
+def _too_large(label: str, path, limit: int):
+    from azeec.base.diagnostics import CompileError, Span, error
+    size = f"{limit // (1024 * 1024)} MB" if limit >= 1024 * 1024 else f"{limit // 1024} KB"
+    return CompileError(error("E008", f"{label} is larger than {size}", Span(str(path), 1, 1),
+                              hint="split it into several files" if limit == MAX_FILE_BYTES else None))
+
+
+def read_text(path, what: str = "", limit: int = MAX_FILE_BYTES) -> str:
+    """A user's text file (source, lexicon, rules, profile), or a diagnostic:
+    E301 unreadable, E302 not UTF-8 (at its line:col), E008 too large."""
+    from azeec.base.diagnostics import CompileError, Span, error
+
+    label = f"{what} {path}" if what else str(path)
+    raw = read_input(path, limit, what)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        before = raw[:exc.start]
+        line = before.count(b"\n") + 1
+        column = len(before[before.rfind(b"\n") + 1:].decode("utf-8", "replace")) + 1
+        raise CompileError(error("E302", f"{label} is not UTF-8 text (byte {exc.start})",
+                                 Span(str(path), line, column), hint="save the file as UTF-8")) from None
+    # A byte-order mark (Windows editors) is no text; a lone CR (old Mac files) ends a line, as CRLF does
+    text = text.removeprefix("\ufeff")
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    _TEXTS[str(path)] = text
+    return text
+
+# Each sync moves the blocks of the scores inside it, so rules that each add a
+# block, nested n deep, cost n*n/2 moves (E116 beyond this budget, ~10 s).
+MAX_PLACEMENTS = 1_000_000
+
+# Constraints gathered by cstr (and key) while expanding: a rule that repeats its
+# argument, nested, multiplies them (E116 beyond this budget, ~5 s and 250 MB).
+MAX_CONSTRAINTS = 10_000_000
+
+# Oscillation cycles and alternation turns, all morphs of all keys together: each is a
+# pair of ramps in every later stage (E116 beyond this budget, ~4 s and 200 MB).
+MAX_SWINGS = 200_000
+
+# Times are float32 seconds in the file: up to 2**18 s (about 3 days) they keep
+# a resolution finer than a 60 fps frame (1/64 s); 1e308 s would be infinite (E117).
+MAX_DURATION = float(2 ** 18)
+
+# A profile's gain (or a VRM bind's weight) scales a morph weight of at most 1: beyond
+# this, the weights in the file are no longer a face (E312, E501).
+MAX_GAIN = 10.0
+
+# --sample FPS: keys per second of LINEAR resampling (a 240 Hz capture is the fastest
+# facial data in common use); every second of animation costs FPS keys per morph.
+MAX_SAMPLE_FPS = 1000.0
+
+# --sample: samples (keys x moving morphs) resampled at FPS (E116 beyond this budget).
+MAX_SAMPLES = 5_000_000

@@ -1,0 +1,148 @@
+"""Morph sets: the named facial morphs a rule may constrain (morphsets/*.toml)."""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import re
+from dataclasses import dataclass, field
+
+from azeec.base.diagnostics import CompileError, Span, error, nearest
+from azeec.base.resources import data
+
+
+@dataclass(frozen=True)
+class Morph:
+    id: str
+    name: str
+    region: str
+    side: str
+    au: int | None = None
+    alt_of: str | None = None
+    antagonist: str | None = None
+    low: float = 0.0
+    high: float = 1.0
+
+
+@dataclass(frozen=True)
+class Corrective:
+    """A combination shape (morphsets/correctives.toml), driven at the product of its AUs' weights."""
+    name: str
+    aus: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class MorphSet:
+    name: str
+    title: str
+    morphs: tuple[Morph, ...]
+    aliases: dict[str, str]
+    carried: dict[str, str] = field(default_factory=dict)   # id -> hand | body | head | eyes
+    correctives: tuple[Corrective, ...] = ()    # morphsets/correctives.toml, in file order
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        return tuple(m.id for m in self.morphs)
+
+    def get(self, morph_id: str) -> Morph:
+        return self._by_id[morph_id]
+
+    def canonical(self, name: str) -> str | None:
+        """The morph id a name stands for: an id, an alias (`smile`), a Blender shape-key
+        name (`morph-AU12`), or None."""
+        if name in self._by_id:
+            return name
+        if name.startswith("morph-") and name[6:] in self._by_id:
+            return name[6:]
+        return self.aliases.get(name)
+
+    def carried_region(self, name: str) -> str | None:
+        """hand, body, head or eyes for a morph azeec carries without animating it."""
+        return self.carried.get(name)
+
+    def suggestions(self, name: str) -> list[str]:
+        return nearest(name, list(self._by_id) + list(self.aliases) + list(self.carried))
+
+    def __post_init__(self):
+        object.__setattr__(self, "_by_id", {m.id: m for m in self.morphs})
+
+
+@functools.cache
+def load_morphset(name: str = "azee94") -> MorphSet:
+    """A shipped morph set: parsed once, then read from azeec's cache (keyed by its text)."""
+    from azeec.base import cache
+
+    text = data("morphsets").joinpath(f"{name}.toml").read_text("utf-8")
+    extra = data("morphsets").joinpath("correctives.toml")
+    extra_text = extra.read_text("utf-8") if name == "azee94" and extra.is_file() else ""
+    key = cache.key(f"morphset-{name}", text, extra_text)
+    found = cache.load(key)
+    if isinstance(found, MorphSet):
+        return found
+    morphset = parse_morphset(text, f"morphsets/{name}.toml")
+    if extra_text:
+        morphset = dataclasses.replace(morphset, correctives=parse_correctives(
+            extra_text, "morphsets/correctives.toml", morphset))
+    cache.store(key, morphset)
+    return morphset
+
+
+def parse_morphset(text: str, file: str) -> MorphSet:
+    import tomllib
+
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CompileError(error("E401", f"malformed morph set: {exc}", Span(file, 1, 1))) from None
+    morphs = []
+    for entry in doc.get("morph", []):
+        try:
+            low, high = entry.get("range", (0.0, 1.0))
+            morphs.append(Morph(entry["id"], entry["name"], entry["region"], entry.get("side", "both"),
+                                entry.get("au"), entry.get("alt_of"), entry.get("antagonist"),
+                                float(low), float(high)))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CompileError(error("E401", f"malformed morph entry {entry!r}: {exc}", Span(file, 1, 1))) from None
+    ids = [m.id for m in morphs]
+    if len(set(ids)) != len(ids):
+        raise CompileError(error("E401", "a morph id is listed twice", Span(file, 1, 1)))
+    for m in morphs:
+        if m.antagonist and m.antagonist not in ids:
+            raise CompileError(error("E401", f"morph {m.id}'s antagonist {m.antagonist} is not in the set",
+                                     Span(file, 1, 1)))
+    carried: dict[str, str] = {}
+    for region, patterns in doc.get("carried", {}).items():
+        for pattern in patterns:
+            for name in expand(pattern):
+                if name in ids:
+                    raise CompileError(error("E401", f"carried morph {name} is also a morph of the set",
+                                             Span(file, 1, 1)))
+                carried[name] = region
+    return MorphSet(doc.get("name", file), doc.get("title", ""), tuple(morphs), dict(doc.get("aliases", {})),
+                    carried)
+
+
+def expand(pattern: str) -> list[str]:
+    """`index_{bend,hook}_{L,R}` -> index_bend_L, index_bend_R, index_hook_L, index_hook_R."""
+    pieces = re.split(r"\{([^{}]*)\}", pattern)
+    choices = [[p] if i % 2 == 0 else p.split(",") for i, p in enumerate(pieces)]
+    return ["".join(c) for c in itertools.product(*choices)]
+
+
+def parse_correctives(text: str, file: str, morphset: MorphSet) -> tuple[Corrective, ...]:
+    """`[corrective."AU1+AU4"] aus = ["AU1", "AU4"]` entries, each naming morphs of the set."""
+    import tomllib
+
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CompileError(error("E401", f"malformed correctives: {exc}", Span(file, 1, 1))) from None
+    out = []
+    for name, entry in doc.get("corrective", {}).items():
+        aus = tuple(entry.get("aus", ()))
+        unknown = [a for a in aus if a not in morphset._by_id]
+        if len(aus) < 2 or unknown or name in morphset._by_id:
+            raise CompileError(error("E401", f"corrective {name!r} needs two or more morphs of the set"
+                                     + (f" (unknown: {', '.join(unknown)})" if unknown else ""), Span(file, 1, 1)))
+        out.append(Corrective(name, aus))
+    return tuple(out)

@@ -1,0 +1,571 @@
+"""Morph profiles: how the 94 AZee morphs map onto an avatar's morph targets.
+
+A profile (morphsets/profiles/*.toml, or a user's file in the same format) gives
+each AZee morph an *entry*: a weighted sum of the profile's target names, marked
+exact or approximate.  Profiles come in three kinds:
+
+  identity  the targets carry the AZee ids (the built-in bust)
+  facs      targets named after FACS action units, recognised by pattern
+  table     an explicit table (ARKit 52, VRM 1.0 presets, a user's names)
+
+Each mesh node picks the profile that matches most of its target names (or the
+one forced with --profile / --profile-file), so a FACS-named face and an
+ARKit-named tongue mesh are both driven.  Where a profile has no entry for a
+morph, or the avatar lacks the entry's targets, the fallbacks of every profile
+apply, in this order:
+
+  1. a bilateral morph = its left + right morphs  (AU12 = AU12_L + AU12_R; exact
+     when both are exact)
+  2. a one-sided morph ~ its bilateral morph at half weight (approximate: both
+     sides move)
+  3. an alternative ~ its base morph (AU4_a ~ AU4; approximate)
+
+`plan()` resolves all of that against one avatar; export.bind and the
+avatar-check command read the plan.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from azeec.base.diagnostics import CompileError, error
+from azeec.base.limits import MAX_GAIN
+from azeec.data.morphset import MorphSet, load_morphset
+from azeec.base.resources import data
+
+EXACT, APPROX, MISSING = "exact", "approx", "missing"
+KINDS = ("identity", "facs", "table")
+_RANK = {EXACT: 2, APPROX: 1, MISSING: 0}
+
+
+def fold(name: str) -> str:
+    """Lower case, letters and digits only: `mouth_Smile-Left` -> `mouthsmileleft`."""
+    return re.sub(r"[^0-9a-z]", "", name.lower())
+
+
+@dataclass(frozen=True)
+class Entry:
+    quality: str                      # exact | approx
+    targets: tuple[tuple[object, float], ...]   # (symbol, gain); a symbol is a profile target name
+    note: str = ""
+
+
+@dataclass
+class Profile:
+    name: str
+    title: str
+    kind: str
+    priority: int = 0
+    entries: dict[str, tuple[Entry, ...]] = field(default_factory=dict)   # morph -> alternatives
+    vocabulary: tuple[str, ...] = ()
+    facs: dict = field(default_factory=dict)
+    source: str = ""
+
+    # -- matching a node's target names ------------------------------------------------
+    def symbols(self, names: tuple[str, ...], binds: dict[str, list[tuple[int, float]]] | None = None
+                ) -> dict[object, list[tuple[int, float]]]:
+        """The profile's symbols found among one node's target names: symbol -> [(index, weight)]."""
+        if self.kind == "identity":
+            index = {}
+            for i, n in enumerate(names):
+                index.setdefault(n, [(i, 1.0)])
+            return index
+        if self.kind == "facs":
+            found: dict[object, list[tuple[int, float]]] = {}
+            for i, n in enumerate(names):
+                key = facs_key(n, self.facs)
+                if key is not None:
+                    found.setdefault(key, [(i, 1.0)])
+            return found
+        folded: dict[str, int] = {}
+        tails: dict[str, int] = {}
+        for i, n in enumerate(names):
+            folded.setdefault(fold(n), i)
+            tails.setdefault(fold(re.split(r"[.:|]", n)[-1]), i)
+        found = {}
+        for symbol in self.vocabulary:
+            key = fold(symbol)
+            if binds and key in binds:
+                found[symbol] = list(binds[key])
+            elif key in folded:
+                found[symbol] = [(folded[key], 1.0)]
+            elif key in tails:
+                found[symbol] = [(tails[key], 1.0)]
+        return found
+
+
+# -- loading ------------------------------------------------------------------------------
+
+def builtin_names() -> list[str]:
+    return sorted(f.name[:-5] for f in data("morphsets").joinpath("profiles").iterdir() if f.name.endswith(".toml"))
+
+
+def load_profile(name: str, morphset: MorphSet | None = None) -> Profile:
+    if name not in builtin_names():
+        raise CompileError(error("E310", f"unknown profile {name!r}",
+                                 hint="profiles: " + ", ".join(builtin_names()) + "; or --profile-file FILE"))
+    text = data("morphsets").joinpath("profiles").joinpath(f"{name}.toml").read_text("utf-8")
+    return parse_profile(text, f"morphsets/profiles/{name}.toml", morphset)
+
+
+def load_profile_file(path: Path, morphset: MorphSet | None = None) -> Profile:
+    from azeec.base.limits import MAX_PROFILE_BYTES, read_text
+    try:
+        text = read_text(path, "profile file", MAX_PROFILE_BYTES)
+    except CompileError as exc:
+        d = exc.diagnostics[0]
+        raise CompileError(error("E311" if d.code in ("E301", "E302") else d.code, d.message, hint=d.hint)) from None
+    return parse_profile(text, str(path), morphset, user=True)
+
+
+def _morph_texts() -> tuple[str, str]:
+    """The files a profile's entries depend on: the morph set and its correctives."""
+    folder = data("morphsets")
+    return tuple(folder.joinpath(f).read_text("utf-8") for f in ("azee94.toml", "correctives.toml"))
+
+
+def builtin_profiles(morphset: MorphSet | None = None) -> list[Profile]:
+    """Every shipped profile, parsed once and then read from azeec's cache
+    (keyed by the files' text)."""
+    from azeec.base import cache
+
+    if morphset is not None:
+        return [load_profile(n, morphset) for n in builtin_names()]
+    folder = data("morphsets").joinpath("profiles")
+    texts = [f"{n}\0" + folder.joinpath(f"{n}.toml").read_text("utf-8") for n in builtin_names()]
+    key = cache.key("profiles", *_morph_texts(), *texts)
+    profiles = cache.load(key)
+    if not isinstance(profiles, list):
+        profiles = [load_profile(n) for n in builtin_names()]
+        cache.store(key, profiles)
+    return profiles
+
+
+PROFILE_KEYS = ("name", "title", "kind", "priority", "extends", "morph", "vocabulary", "separators", "sides",
+                "names", "stand_in", "joints")     # joints: the head, neck and eye nodes (azeec/joints.py)
+
+
+def parse_profile(text: str, source: str, morphset: MorphSet | None = None, user: bool = False) -> Profile:
+    import tomllib
+
+    morphset = morphset or load_morphset()
+
+    def bad(message: str):
+        return CompileError(error("E312", f"{source}: {message}",
+                                  hint="see docs/avatars.md for the profile format"))
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise bad(f"not valid TOML: {exc}") from None
+    if user:
+        from azeec.data.library import unknown_keys
+        problems = unknown_keys(doc, PROFILE_KEYS, text, source, "E312", "a profile")
+        if problems:
+            raise CompileError([replace(d, hint=f"{d.hint}; see docs/avatars.md for the profile format")
+                                for d in problems])
+    _check_types(doc, bad)
+    base = None
+    if doc.get("extends"):
+        base = load_profile(str(doc["extends"]), morphset)
+    kind = doc.get("kind", base.kind if base else "table")
+    if kind not in KINDS:
+        raise bad(f"kind must be one of {', '.join(KINDS)}, not {kind!r}")
+    if base is not None and base.kind != "table" and doc.get("morph"):
+        raise bad(f"a profile can add a [morph] table only to a table profile, and {base.name} is {base.kind}")
+    name = str(doc.get("name", Path(source).stem))
+    profile = Profile(name, str(doc.get("title", name)), kind, int(doc.get("priority", 50 if user else 0)),
+                      dict(base.entries) if base else {}, tuple(base.vocabulary) if base else (),
+                      dict(base.facs) if base else {}, source)
+    if kind == "identity":
+        profile.entries = {m: (Entry(EXACT, ((m, 1.0),)),) for m in (*morphset.ids, *_corrective_names(morphset))}
+        return profile
+    if kind == "facs":
+        profile.facs = _facs_config(doc, morphset, bad) if base is None else profile.facs
+        profile.entries = _facs_entries(morphset, profile.facs)
+        return profile
+    ids = set(morphset.ids) | set(_corrective_names(morphset))
+    vocabulary = dict.fromkeys(profile.vocabulary)     # ordered, and a set for the membership tests
+    for morph, spec in (doc.get("morph") or {}).items():
+        canonical = morph if morph in ids else morphset.canonical(morph)
+        if canonical is None or canonical not in ids:
+            hint = morphset.suggestions(morph)
+            raise bad(f"unknown AZee morph {morph!r}" + (f" (did you mean {' or '.join(hint)}?)" if hint else ""))
+        alternatives = spec if isinstance(spec, list) else [spec]
+        entries = []
+        for alt in alternatives:
+            if not isinstance(alt, dict):
+                raise bad(f"{morph}: expected {{ exact = {{...}} }} or {{ approx = {{...}} }}")
+            qualities = [q for q in (EXACT, APPROX) if q in alt]
+            unknown = set(alt) - {EXACT, APPROX, "note"}
+            if len(qualities) != 1 or unknown:
+                raise bad(f"{morph}: each mapping has exactly one of `exact` or `approx` (and an optional `note`)")
+            targets = alt[qualities[0]]
+            if not isinstance(targets, dict) or not targets:
+                raise bad(f"{morph}: `{qualities[0]}` must be a table of target = gain")
+            pairs = []
+            for target, gain in targets.items():
+                if not isinstance(gain, (int, float)) or isinstance(gain, bool) or not abs(gain) <= MAX_GAIN:
+                    raise bad(f"{morph}: the gain of {target} must be a number between -{MAX_GAIN:g} and {MAX_GAIN:g}")
+                pairs.append((str(target), float(gain)))
+                vocabulary.setdefault(str(target))
+            entries.append(Entry(qualities[0], tuple(pairs), str(alt.get("note", ""))))
+        if not entries:
+            profile.entries.pop(canonical, None)     # `AU4 = []` removes an inherited mapping
+        else:
+            profile.entries[canonical] = tuple(entries)
+    for target in doc.get("vocabulary", []):
+        vocabulary.setdefault(str(target))
+    profile.vocabulary = tuple(vocabulary)
+    return profile
+
+
+def _check_types(doc: dict, bad) -> None:
+    """Every field a profile may hold, of the type it must have, before any is used."""
+    def expect(key: str, kinds, what: str, value=None) -> None:
+        value = doc.get(key) if value is None else value
+        if value is not None and (not isinstance(value, kinds) or isinstance(value, bool)):
+            raise bad(f"`{key}` must be {what}, not {_toml_type(value)}")
+    for key in ("name", "title", "kind", "extends", "separators"):
+        expect(key, str, "a string")
+    expect("priority", int, "an integer")
+    if isinstance(doc.get("priority"), int) and not -1000 <= doc["priority"] <= 1000:
+        raise bad("`priority` must be between -1000 and 1000")
+    for key in ("sides", "names", "stand_in", "morph"):
+        expect(key, dict, "a table")
+    expect("vocabulary", list, "an array of strings")
+    if not all(isinstance(v, str) for v in doc.get("vocabulary") or []):
+        raise bad("`vocabulary` must be an array of strings")
+    for side, words in (doc.get("sides") or {}).items():
+        if not isinstance(words, list) or not words or not all(isinstance(w, str) and w for w in words):
+            raise bad(f"`sides.{side}` must be an array of words")
+    for au, spellings in (doc.get("names") or {}).items():
+        if not au.isdigit() or len(au) > 3 or not isinstance(spellings, list) \
+                or not all(isinstance(n, str) for n in spellings):
+            raise bad(f"`names.{au}`: expected an AU number = an array of names")
+    for au, other in (doc.get("stand_in") or {}).items():
+        if not au.isdigit() or len(au) > 3 or isinstance(other, bool) or not isinstance(other, int) \
+                or not 0 <= other < 1000:
+            raise bad(f"`stand_in.{au}`: expected an AU number = another AU number")
+
+
+def _toml_type(value) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
+            dict: "a table"}.get(type(value), "a date or time")
+
+
+# -- FACS names ---------------------------------------------------------------------------
+
+def _facs_config(doc: dict, morphset: MorphSet, bad) -> dict:
+    seps = re.escape(str(doc.get("separators", "_-. :|")))
+    sides = doc.get("sides", {"L": ["l", "left"], "R": ["r", "right"]})
+    names: dict[int, set[str]] = {}
+    for au, spellings in (doc.get("names") or {}).items():
+        names.setdefault(int(au), set()).update(fold(s) for s in spellings)
+    for m in morphset.morphs:    # the seed's own names, without "(Left)" or "(Alternative)"
+        if m.au is not None and not m.alt_of:
+            names.setdefault(m.au, set()).add(fold(re.sub(r"\(.*?\)", "", m.name)))
+    stand_in = {int(k): int(v) for k, v in (doc.get("stand_in") or {}).items()}
+    return {"seps": seps, "sides": {s: [w.lower() for w in ws] for s, ws in sides.items()},
+            "names": names, "stand_in": stand_in}
+
+
+def facs_key(name: str, config: dict):
+    """(au, side, variant) for an AU-style name, ("id", folded) for other AZee-style names, else None."""
+    seps = config["seps"]
+    sides = config["sides"]
+    low = name.lower()
+    m = re.match(rf"^(?P<prefix>(?:.*[{seps}])?)au[{seps}]?0*(?P<num>\d+)(?P<rest>.*)$", low)
+    if not m:
+        return None
+    prefix, rest = m.group("prefix"), m.group("rest")
+    if rest[:1].isdigit():
+        return None
+    side = "both"
+    for s, words in sides.items():
+        long = [w for w in words if len(w) > 1]
+        short = [w for w in words if len(w) == 1]
+        suffix = rf"(?:[{seps}]?(?:{'|'.join(map(re.escape, long))})|[{seps}](?:{'|'.join(map(re.escape, short))}))$"
+        hit = re.search(suffix, rest) if (long or short) else None
+        if hit is None and rest in short:
+            hit = re.search(r".*$", rest)
+        if hit is not None:
+            side, rest = s, rest[:hit.start()]
+            break
+        front = re.search(rf"(?:^|[{seps}])(?:{'|'.join(map(re.escape, words))})[{seps}]$", prefix)
+        if front is not None:
+            side = s
+            break
+    variant = fold(rest)
+    au = int(m.group("num"))
+    if variant and variant in config["names"].get(au, ()):
+        variant = ""
+    return (au, side, variant)
+
+
+def _morph_key(morph_id: str, config: dict):
+    key = facs_key(morph_id, config)
+    return key if key is not None else ("id", fold(morph_id))
+
+
+def _facs_entries(morphset: MorphSet, config: dict) -> dict[str, tuple[Entry, ...]]:
+    entries = {}
+    for m in morphset.morphs:
+        key = _morph_key(m.id, config)
+        alternatives = [Entry(EXACT, ((key, 1.0),))]
+        if key[0] != "id" and key[1] == "both":
+            au, _, variant = key
+            alternatives.append(Entry(EXACT, (((au, "L", variant), 1.0), ((au, "R", variant), 1.0)),
+                                      f"from AU{au} left + right"))
+        if key[0] != "id" and key[0] in config["stand_in"]:
+            other = config["stand_in"][key[0]]
+            alternatives.append(Entry(APPROX, (((other,) + key[1:], 1.0),), f"AU{other} stands in for AU{key[0]}"))
+        entries[m.id] = tuple(alternatives)
+    return entries
+
+
+def _symbols_facs_other(names, config):
+    """Non-AU targets (tongue_out ...) for the FACS profile: after an optional prefix."""
+    found = {}
+    seps = config["seps"]
+    for i, n in enumerate(names):
+        if facs_key(n, config) is not None:
+            continue
+        tail = re.split(rf"[{seps}](?=[a-z])", n.lower())
+        for k in range(len(tail)):
+            found.setdefault(("id", fold("_".join(tail[k:]))), [(i, 1.0)])
+    return found
+
+
+# -- the plan for one avatar ---------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Resolved:
+    quality: str
+    targets: tuple[tuple[object, float], ...]   # (symbol, gain)
+    note: str = ""
+
+
+@dataclass
+class NodePlan:
+    node: int
+    mesh: int
+    names: tuple[str, ...]
+    label: str
+    profile: Profile | None
+    score: int
+    symbols: dict                 # symbol -> [(index, weight)]
+    scores: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass
+class Cover:
+    morph: str
+    quality: str
+    profile: str | None
+    targets: dict[str, float]     # avatar target name -> gain (summed over the bound meshes' names)
+    note: str = ""
+
+
+@dataclass
+class Plan:
+    nodes: list[NodePlan]
+    resolved: dict[str, dict[str, Resolved]]   # profile name -> morph -> resolution
+    coverage: dict[str, Cover]
+    forced: bool
+
+    def profile_names(self) -> list[str]:
+        return sorted({n.profile.name for n in self.nodes if n.profile is not None})
+
+    def counts(self) -> dict[str, int]:
+        out = {EXACT: 0, APPROX: 0, MISSING: 0}
+        for c in self.coverage.values():
+            out[c.quality] += 1
+        return out
+
+    def columns(self, node: NodePlan, morph: str) -> list[tuple[int, float]]:
+        """(target index, gain) pairs that one AZee morph drives on one node."""
+        if node.profile is None:
+            return []
+        r = self.resolved[node.profile.name].get(morph)
+        if r is None or r.quality == MISSING:
+            return []
+        out = []
+        for symbol, gain in r.targets:
+            for index, weight in node.symbols.get(symbol, ()):
+                out.append((index, gain * weight))
+        return out
+
+
+def plan(avatar, profile: str | None = None, profile_file: Path | None = None,
+         morphset: MorphSet | None = None) -> Plan:
+    """Choose a profile for each mesh node of the avatar and resolve every AZee morph.
+
+    With the shipped profiles, the last avatar's plan is kept in azeec's cache, keyed
+    by its targets and the profiles' text: planning the built-in bust on every
+    compile would cost a tenth of a one-sign run."""
+    if profile_file is not None or morphset is not None:
+        return _plan(avatar, profile, profile_file, morphset)
+    from azeec.base import cache
+
+    folder = data("morphsets").joinpath("profiles")
+    texts = [folder.joinpath(f"{n}.toml").read_text("utf-8") for n in builtin_names()]
+    targets = [(t.node, t.mesh, tuple(t.names), _node_label(avatar, t)) for t in avatar.targets]
+    expressions = sorted((k, tuple(map(tuple, v))) for k, v in (getattr(avatar, "expressions", {}) or {}).items())
+    key = cache.key("plan", *_morph_texts(), *texts,
+                    repr(profile), repr(targets), repr(expressions))
+    cached = cache.load(key)
+    if isinstance(cached, Plan):
+        return cached
+    made = _plan(avatar, profile, None, None)
+    cache.store(key, made)
+    return made
+
+
+def _plan(avatar, profile: str | None, profile_file: Path | None, morphset: MorphSet | None) -> Plan:
+    morphset = morphset or load_morphset()
+    candidates = builtin_profiles(morphset)
+    forced = None
+    if profile_file is not None:
+        user = load_profile_file(profile_file, morphset)
+        candidates = [p for p in candidates if p.name != user.name] + [user]
+        forced = user
+    if profile is not None:
+        chosen = [p for p in candidates if p.name == profile]
+        if not chosen:
+            names = sorted(p.name for p in candidates)
+            raise CompileError(error("E310", f"unknown profile {profile!r}", hint="profiles: " + ", ".join(names)))
+        forced = chosen[0]
+    binds = getattr(avatar, "expressions", {}) or {}
+    nodes = []
+    for t in avatar.targets:
+        node_binds = {}
+        for expr, items in binds.items():
+            mine = [(i, w) for n, i, w in items if n == t.node]
+            if mine:
+                node_binds[expr] = mine
+        label = _node_label(avatar, t)
+        options = [forced] if forced else candidates
+        best = None
+        scores = {}
+        for p in options:
+            symbols = _node_symbols(p, t.names, node_binds)
+            used = _used_symbols(p)
+            hits = {s: v for s, v in symbols.items() if s in used}
+            score = len({i for v in hits.values() for i, _ in v})
+            scores[p.name] = score
+            if best is None or (score, p.priority) > (best[1], best[0].priority):
+                best = (p, score, hits)
+        p, score, hits = best
+        if score == 0 and not forced:
+            p = None
+        nodes.append(NodePlan(t.node, t.mesh, t.names, label, p, score, hits, scores))
+    resolved: dict[str, dict[str, Resolved]] = {}
+    for p in {n.profile.name: n.profile for n in nodes if n.profile is not None}.values():
+        available = set()
+        for n in nodes:
+            if n.profile is p:
+                available.update(n.symbols)
+        resolved[p.name] = _resolve(p, available, morphset)
+    coverage = {}
+    for m in morphset.ids:
+        cover = None
+        for n in nodes:
+            if n.profile is None:
+                continue
+            r = resolved[n.profile.name][m]
+            if cover is None or _RANK[r.quality] > _RANK[cover.quality]:
+                cover = Cover(m, r.quality, n.profile.name, {}, r.note)
+            elif _RANK[r.quality] < _RANK[cover.quality] or cover.profile != n.profile.name:
+                continue
+            for symbol, gain in r.targets:
+                for index, weight in n.symbols.get(symbol, ()):
+                    name = n.names[index]
+                    cover.targets[name] = max(cover.targets.get(name, 0.0), gain * weight)
+        coverage[m] = cover or Cover(m, MISSING, None, {}, "")
+    return Plan(nodes, resolved, coverage, forced is not None)
+
+
+def _node_label(avatar, t) -> str:
+    gltf = getattr(avatar, "gltf", None)
+    if isinstance(gltf, dict):
+        node = gltf.get("nodes", [])[t.node]
+        mesh = gltf.get("meshes", [])[t.mesh]
+        return str(node.get("name") or mesh.get("name") or f"node {t.node}")
+    return f"node {t.node}"
+
+
+def _node_symbols(p: Profile, names, binds):
+    symbols = p.symbols(names, binds)
+    if p.kind == "facs":
+        for k, v in _symbols_facs_other(names, p.facs).items():
+            symbols.setdefault(k, v)
+    return symbols
+
+
+def _used_symbols(p: Profile) -> set:
+    return {s for alts in p.entries.values() for e in alts for s, _ in e.targets} | set(p.vocabulary)
+
+
+def _corrective_names(morphset: MorphSet) -> tuple[str, ...]:
+    return tuple(c.name for c in morphset.correctives)
+
+
+def _resolve(p: Profile, available: set, morphset: MorphSet) -> dict[str, Resolved]:
+    out: dict[str, Resolved] = {}
+    for m in _corrective_names(morphset):     # exactly as mapped, no fallbacks: else the plain sum
+        for e in p.entries.get(m, ()):
+            if all(s in available for s, _ in e.targets):
+                out[m] = Resolved(e.quality, e.targets, e.note)
+                break
+    partial: dict[str, Resolved] = {}
+    for m in morphset.ids:
+        for e in p.entries.get(m, ()):
+            have = tuple((s, g) for s, g in e.targets if s in available)
+            if len(have) == len(e.targets):
+                out[m] = Resolved(e.quality, e.targets, e.note)
+                break
+            if have and m not in partial:
+                missing = ", ".join(str(s) for s, _ in e.targets if s not in available)
+                partial[m] = Resolved(APPROX, have, f"partial: the avatar lacks {missing}")
+    by_id = {x.id: x for x in morphset.morphs}
+    # 1. bilateral = left + right
+    for m in morphset.morphs:
+        if m.id in out or m.side != "both":
+            continue
+        left, right = out.get(f"{m.id}_L"), out.get(f"{m.id}_R")
+        if left and right:
+            quality = EXACT if left.quality == right.quality == EXACT else APPROX
+            out[m.id] = Resolved(quality, _merge(left.targets, right.targets), f"from {m.id}_L + {m.id}_R")
+    for m, r in partial.items():
+        out.setdefault(m, r)
+    # 2. one side ~ half the bilateral morph
+    for m in morphset.morphs:
+        if m.id in out or m.side not in ("L", "R"):
+            continue
+        base = m.id.rsplit("_", 1)[0]
+        if base in out and base in by_id:
+            b = out[base]
+            out[m.id] = Resolved(APPROX, tuple((s, 0.5 * g) for s, g in b.targets),
+                                 f"{base} at half weight (both sides move)")
+    # 3. an alternative ~ its base morph
+    for m in morphset.morphs:
+        if m.id in out or not m.alt_of:
+            continue
+        b = out.get(m.alt_of)
+        if b is not None:
+            out[m.id] = Resolved(APPROX, b.targets, f"{m.alt_of} stands in for it")
+    for m in (*morphset.ids, *_corrective_names(morphset)):
+        out.setdefault(m, Resolved(MISSING, (), ""))
+    return out
+
+
+def _merge(a, b):
+    total: dict = {}
+    for s, g in tuple(a) + tuple(b):
+        total[s] = total.get(s, 0.0) + g
+    return tuple(total.items())
+
+
+def describe(targets: dict[str, float]) -> str:
+    return " + ".join(f"{name} {gain:g}" for name, gain in targets.items())

@@ -1,0 +1,4 @@
+"""The language: AZee text in both notations (grammar/*.lark) read by parse into one
+syntax tree (syntax) with a source span on every node, and fmt, which prints that tree
+back in either notation. It knows the shape of AZee, not what any rule means.
+"""

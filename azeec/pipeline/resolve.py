@@ -1,0 +1,494 @@
+"""Resolve: expand the checked rule applications into a score of timed blocks.
+
+The checker (checker.py) has read every operator already; resolve only binds
+arguments to parameters and places blocks in time: `sync` places named
+sub-scores on one timeline, `key` makes a face block of its morph constraints,
+`hold` a block in which nothing moves, and lexical signs come from the lexicon
+with their duration. What each construct means in azeec is written down in
+docs/language.md.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from azeec.data import nodes as n
+from azeec.language import syntax as ast
+from azeec.data.checker import Checker, carried_morph, key_motion, option_problem
+from azeec.base.diagnostics import CompileError, Diagnostic, Span, error, warning
+from azeec.pipeline.joints import animated
+from azeec.data.library import DEFAULT_SIGN_DURATION, Library
+from azeec.base.limits import MAX_CONSTRAINTS, MAX_DURATION, MAX_PLACEMENTS
+from azeec.data.morphset import MorphSet
+from azeec.data.constraints import ManualConstraint, MorphConstraint
+from azeec.pipeline.score import Block, Score
+
+
+@dataclass(frozen=True)
+class Fragment:
+    """A score under construction: blocks in local time and their extent."""
+    blocks: tuple[Block, ...]
+    start: float
+    end: float
+
+
+def _move(dt: float, scale: float = 1.0, pivot: float = 0.0):
+    """A move in time: stretched by `scale` about `pivot`, then shifted by `dt`."""
+    if dt == 0.0 and scale == 1.0:
+        return _stay
+
+    def at(t: float) -> float:
+        return pivot + (t - pivot) * scale + dt
+    return at
+
+
+def _stay(t: float) -> float:
+    return t
+
+
+def _retimed(block: Block, **changes) -> Block:
+    """dataclasses.replace without re-running __init__: blocks are moved many
+    times while syncs nest, and long utterances have thousands."""
+    new = object.__new__(Block)
+    new.__dict__.update(block.__dict__)
+    new.__dict__.update(changes)
+    return new
+
+
+@dataclass(frozen=True)
+class Bound:
+    """A value bound to a parameter, with the node it came from."""
+    value: object
+    node: object
+
+
+@dataclass(frozen=True)
+class _Context:
+    rule: str
+    origin: Span
+    path: tuple[str, ...]
+
+
+EMPTY = Fragment((), 0.0, 0.0)
+
+
+class Resolver:
+    def __init__(self, library: Library, morphset: MorphSet, user_files: set[str],
+                 default_sign_duration: float = DEFAULT_SIGN_DURATION):
+        self.lib = library
+        self.morphset = morphset
+        self.user_files = user_files
+        self.default_sign_duration = default_sign_duration
+        self.diagnostics: list[Diagnostic] = []
+        self._warned: set[Span] = set()
+        self._placements = 0   # blocks moved by syncs: bounded (E116), nested syncs move the same blocks again
+        self._constraints_made = 0   # constraints copied by cstr: bounded too (E116)
+
+    # -- entry point -------------------------------------------------------
+    def resolve(self, module: ast.Module, rest: float = 0.5) -> Score:
+        """Utterances play one after another, with `rest` seconds of neutral
+        face before, between and after them."""
+        checker = Checker(self.lib, self.morphset, self.default_sign_duration)
+        checked = [checker.utterance(u) for u in module.utterances]
+        errors = [d for d in checker.diagnostics if d.is_error]
+        self.diagnostics += [d for d in checker.diagnostics if not d.is_error]
+        fragments: list[Fragment] = []
+        if not errors:
+            for utterance, node in zip(module.utterances, checked):
+                ctx = _Context("<utterance>", utterance.span, ())
+                try:
+                    fragment = self._expect_score(self.evaluate(node, {}, ctx), node, "an utterance")
+                    _check_times(fragment, utterance.span)
+                    fragments.append(fragment)
+                except CompileError as exc:
+                    errors += exc.diagnostics
+        if errors:
+            raise CompileError(errors)
+        blocks: list[Block] = []
+        extents: list[tuple[float, float]] = []
+        cursor = rest
+        for index, fragment in enumerate(fragments):
+            at = _move(cursor - fragment.start)
+            blocks += [_retimed(b, start=at(b.start), end=at(b.end), utterance=index) for b in fragment.blocks]
+            extents.append((at(fragment.start), at(fragment.end)))
+            cursor = extents[-1][1] + rest
+        duration = (extents[-1][1] + rest) if extents else 0.0
+        if not duration <= MAX_DURATION:
+            raise CompileError(error("E117", f"the animation would last {duration:.6g} s, longer than azeec's limit of "
+                                     f"{MAX_DURATION:g} s", Span(module.file, 1, 1),
+                                     hint="split the utterances into several files"))
+        blocks.sort(key=lambda b: (b.start, b.end, b.kind, b.label, b.defined_at))
+        return Score(tuple(blocks), duration, tuple(extents), tuple(self.diagnostics))
+
+    # -- evaluation --------------------------------------------------------
+    def evaluate(self, node, env: dict[str, Bound], ctx: _Context):
+        return EVALUATE[type(node)](self, node, env, ctx)
+
+    def _const(self, node: n.Const, env, ctx):
+        return node.value
+
+    def _param(self, node: n.Param, env, ctx):
+        return env[node.name].value
+
+    def _call(self, node: n.Call, env: dict[str, Bound], ctx: _Context):
+        rule = self.lib.rules[node.rule]
+        given = dict(node.args)
+        bound: dict[str, Bound] = {}
+        for param in rule.params:
+            if param.variadic:
+                items: list = []
+                for item in given.get(param.name, ()):
+                    value = self.evaluate(item, env, ctx)
+                    items += value if isinstance(value, tuple) else [value]
+                bound[param.name] = Bound(tuple(items), node)
+            elif param.name in given:
+                value_node = given[param.name]
+                bound[param.name] = Bound(self.evaluate(value_node, env, ctx), value_node)
+            else:
+                bound[param.name] = Bound(self.evaluate(param.default, {}, ctx), param.default)
+        user = node.span.file in self.user_files
+        inner = _Context(rule.name, node.span if user else ctx.origin, ctx.path + (rule.name,))
+        if not user:
+            return self.evaluate(rule.body, bound, inner)
+        try:
+            return self.evaluate(rule.body, bound, inner)
+        except CompileError as exc:   # an error inside the template: say where the user applied it
+            raise CompileError([self._called_here(d, rule.name, node.span) for d in exc.diagnostics]) from None
+
+    def _called_here(self, diag: Diagnostic, rule: str, span: Span) -> Diagnostic:
+        if diag.related or diag.span is None or diag.span.file in self.user_files:
+            return diag
+        return Diagnostic(diag.code, diag.severity, diag.message, diag.span, diag.hint, diag.notes,
+                          ((f"in {rule}, applied", span),))
+
+    def _sign(self, node: n.SignNode, env, ctx) -> Fragment:
+        sign = self.lib.sign(node.gloss) if node.known else None
+        duration = sign.duration if sign is not None else self.default_sign_duration
+        placement = None
+        if node.placement is not None:
+            point = self.evaluate(node.placement, env, ctx)
+            if not isinstance(point, n.Point):
+                raise CompileError(error("E112", f"the placement of the sign {node.gloss} must be a point of the "
+                                         "signing space (^Rssp, ^Lssp, ^Cssp or a name)", node.placement.span))
+            placement = point.name
+        return self._sign_block(node.gloss, node.gloss, duration, node.span, ctx, placement)
+
+    def _sign_block(self, label: str, gloss: str, duration: float, span: Span, ctx: _Context,
+                    placement=None) -> Fragment:
+        origin = span if span.file in self.user_files else ctx.origin
+        block = Block("sign", label, 0.0, duration, gloss, origin, span, path=ctx.path + (gloss,),
+                      placement=placement)
+        return Fragment((block,), 0.0, duration)
+
+    # -- constraints -------------------------------------------------------
+    def _morph(self, node: n.MorphNode, env, ctx) -> n.Constraints:
+        """A morph whose id or weight is a ^reference (literal ones come worked out)."""
+        ident = self.evaluate(node.id_node, env, ctx)
+        weight = self.evaluate(node.weight, env, ctx)
+        if not isinstance(weight, float):
+            raise CompileError(error("E105", f"a morph weight must be a number, found {_what(weight)}",
+                                     node.weight.span))
+        if not isinstance(ident, n.Quoted):
+            raise CompileError(error("E113", f"morph expects a morph id ('AU12), found {_what(ident)}",
+                                     node.id_node.span))
+        canonical = self.morphset.canonical(ident.name)
+        if canonical is None:
+            region = self.morphset.carried_region(ident.name)
+            if region is not None:
+                return n.Constraints(manual=(carried_morph(ident.name, weight, region, ident.span),))
+            raise CompileError(error("E106", f"unknown morph '{ident.name}", ident.span,
+                                     hint="`azeec morphs` lists the morph set"))
+        high = self.morphset.get(canonical).high
+        if not -high <= weight <= high:
+            raise CompileError(error("E111", f"weight {weight:g} is outside morph {canonical}'s range "
+                                     f"[-{high:g}, {high:g}]", node.weight.span,
+                                     hint="a weight is a fraction of the full action unit"))
+        return n.Constraints((MorphConstraint(canonical, weight, ident.name, node.span),))
+
+    def _cstr(self, node: n.CstrNode, env, ctx) -> n.Constraints:
+        if node.fixed is not None:
+            return node.fixed
+        return self._gather(node.items, env, ctx, "cstr")
+
+    def _gather(self, items, env, ctx, where: str) -> n.Constraints:
+        morphs: list[MorphConstraint] = []
+        manual: list[ManualConstraint] = []
+        for item in items:
+            if isinstance(item, n.ManualNode):
+                manual.append(ManualConstraint(item.operator, self._carried_args(item.args, env, ctx), item.span))
+                continue
+            value = self.evaluate(item, env, ctx)
+            if isinstance(value, n.Constraints):
+                self._count_constraints(len(value.morphs) + len(value.manual), ctx)
+                morphs += value.morphs
+                manual += value.manual
+            else:
+                raise CompileError(error("E105", f"{where} holds constraints (morph ...), found {_what(value)}",
+                                         item.span))
+        return n.Constraints(tuple(morphs), tuple(manual))
+
+    def _count_constraints(self, count: int, ctx) -> None:
+        """E116 before a cstr copies `count` more constraints: nested rules that repeat their argument multiply them."""
+        self._constraints_made += count
+        if self._constraints_made > MAX_CONSTRAINTS:
+            raise CompileError(error(
+                "E116", f"this input expands into too much work: more than {MAX_CONSTRAINTS:,} constraints "
+                "gathered by cstr", ctx.origin,
+                hint="nest fewer rules inside each other; docs/diagnostics.md lists azeec's limits"))
+
+    def _carried_args(self, args, env, ctx) -> tuple:
+        return tuple((name, n.data_of(self.evaluate(value, env, ctx))) for name, value in args)
+
+    def _manual_value(self, node: n.ManualNode, env, ctx):
+        """A manual operator used as a value (`dir !palm L`): carried as data."""
+        return n.Carried(n.op_dict(node.operator, self._carried_args(node.args, env, ctx)))
+
+    def _bone(self, node: n.BoneNode, env, ctx):
+        return n.Carried(n.bone_dict(node.kind, node.name, self._carried_args(node.args, env, ctx)))
+
+    # -- scores ------------------------------------------------------------
+    def _key(self, node: n.KeyNode, env, ctx) -> Fragment:
+        """A face block; when nothing in the key is a ^reference its parts come worked out."""
+        if node.fixed is not None:
+            duration, motion, constraints = node.fixed
+        else:
+            duration = self.evaluate(node.duration, env, ctx)
+            if not isinstance(duration, float) or duration <= 0:
+                raise CompileError(error("E109", "the duration after key must be a positive number of seconds",
+                                         node.duration.span))
+            options = {}
+            for name, value_node, span in node.options:
+                value = self.evaluate(value_node, env, ctx)
+                problem = option_problem(name, value, self.lib.motions)
+                if problem is not None:
+                    code, message, hint = problem
+                    raise CompileError(error(code, message, span, hint=hint))
+                options[name] = value
+            motion = key_motion(options, node.span)
+            constraints = self._gather(node.constraints, env, ctx, "key")
+        turns, carried = animated(constraints.manual)     # head, neck and eyes: channels like morphs
+        morphs = constraints.morphs + turns
+        self._warn_carried(carried)
+        kind = "face" if morphs or not carried else "manual"
+        block = Block(kind, "", 0.0, duration, ctx.rule, ctx.origin, node.span, morphs, motion,
+                      carried, ctx.path)
+        return Fragment((block,), 0.0, duration)
+
+    def _warn_carried(self, manual: tuple[ManualConstraint, ...]) -> None:
+        """W102 / W103 once per constraint written outside the built-in templates."""
+        for constraint in manual:
+            span = constraint.span
+            if span in self._warned or span.file in self.lib.builtin_files:
+                continue
+            self._warned.add(span)
+            if constraint.operator == "morph":
+                written, region = constraint.args[0][1], constraint.args[2][1]
+                self.diagnostics.append(warning(
+                    "W103", f"'{written} is a {region} morph: it is kept in the score, but azeec animates the "
+                    "face only", span))
+            else:
+                self.diagnostics.append(warning(
+                    "W102", f"the {constraint.operator} constraint is kept in the score, but azeec animates the "
+                    "face only", span))
+
+    def _hold(self, node: n.HoldNode, env, ctx) -> Fragment:
+        duration = self.evaluate(node.duration, env, ctx)
+        if not isinstance(duration, float) or duration <= 0:
+            raise CompileError(error("E109", "the duration after hold must be a positive number of seconds",
+                                     node.duration.span))
+        block = Block("hold", "", 0.0, duration, ctx.rule, ctx.origin, node.span, path=ctx.path)
+        return Fragment((block,), 0.0, duration)
+
+    def _nothing(self, node, env, ctx) -> Fragment:
+        return EMPTY
+
+    def _sync(self, node: n.SyncNode, env, ctx) -> Fragment:
+        """Labelled blocks on one timeline, each where its boundaries say."""
+        placed: dict[str, Fragment] = {}
+        previous: Fragment | None = None
+        extents: list[Fragment] = []
+        blocks: list[Block] = []
+        for part in node.blocks:
+            label = part.label
+            fragment = self._expect_score(self.evaluate(part.value, env, ctx), part.value, f"block {label}", env, ctx)
+            if not fragment.blocks:
+                # an empty score (`nothing`) takes no time: boundaries that name it
+                # mean the block before it
+                placed[label] = previous if previous is not None else EMPTY
+                continue
+            at = self._place(fragment, part, placed)
+            placed[label] = previous = Fragment((), at(fragment.start), at(fragment.end))   # its extent
+            extents.append(previous)
+            blocks += self._moved(fragment, at, label, ctx)
+        if not extents:
+            return EMPTY
+        return Fragment(tuple(blocks), min(f.start for f in extents), max(f.end for f in extents))
+
+    def _moved(self, fragment: Fragment, at, label: str, ctx: _Context) -> list[Block]:
+        self._placements += len(fragment.blocks)
+        if self._placements > MAX_PLACEMENTS:
+            raise CompileError(error(
+                "E116", f"this input expands into too much work: more than {MAX_PLACEMENTS:,} block "
+                "placements in nested syncs", ctx.origin,
+                hint="nest fewer rules inside each other; docs/diagnostics.md lists azeec's limits"))
+        return [_retimed(b, start=at(b.start), end=at(b.end), label=f"{b.label}.{label}" if b.label else label)
+                for b in fragment.blocks]      # moved and labelled in one copy
+
+    def _place(self, fragment: Fragment, part: n.SyncBlock, placed: dict[str, Fragment]):
+        """The move that puts a sync's block where its boundaries say."""
+        start = _boundary(part.start, placed) if part.start is not None else None
+        end = _boundary(part.end, placed) if part.end is not None else None
+        length = fragment.end - fragment.start
+        if start is not None and end is not None:
+            if end < start:
+                raise CompileError(error("E109", f"block {part.label} would end {start - end:g} s before it starts",
+                                         part.end.span))
+            scale = (end - start) / length if length > 0 else 1.0
+            return _move(start - fragment.start, scale, pivot=fragment.start)
+        if start is not None:
+            return _move(start - fragment.start)
+        if end is not None:
+            return _move(end - fragment.end)
+        return _move(-fragment.start)
+
+    def _series(self, node: n.SeriesNode, env, ctx) -> Fragment:
+        """The items one after another, `gap` seconds apart, labelled A, B, C, ...;
+        an empty item takes no time and adds no gap."""
+        items = self.evaluate(node.items, env, ctx)
+        items = items if isinstance(items, tuple) else (items,)
+        gap = self.evaluate(node.gap, env, ctx)
+        if not isinstance(gap, float) or gap < 0:
+            raise CompileError(error("E109", "'gap takes a number of seconds, 0 or more", node.gap.span))
+        blocks: list[Block] = []
+        cursor: float | None = None
+        first = 0.0
+        for index, value in enumerate(items):
+            label = _letters(index)
+            fragment = self._expect_score(value, node.items, f"item {label}", env, ctx)
+            if not fragment.blocks:
+                continue
+            if cursor is None:
+                at, first = _move(-fragment.start), 0.0
+            else:
+                at = _move(cursor + gap - fragment.start)
+            blocks += self._moved(fragment, at, label, ctx)
+            cursor = at(fragment.end)
+        if cursor is None:
+            return EMPTY
+        return Fragment(tuple(blocks), first, cursor)
+
+    # -- helpers -----------------------------------------------------------
+    def _expect_score(self, value, node, what: str, env: dict[str, Bound] | None = None,
+                      ctx: _Context | None = None) -> Fragment:
+        if isinstance(value, Fragment):
+            return value
+        if isinstance(value, n.AtomValue):
+            fragment = self._atom(value, ctx)
+            if fragment is not None:
+                return fragment
+        bound = (env or {}).get(node.name) if isinstance(node, n.Param) else None
+        if bound is not None and getattr(bound.node, "span", None) is not None \
+                and bound.node.span.file in self.user_files:
+            # the value came from the user's argument: point there, not into the template
+            raise CompileError(error("E105", f"{_written(bound.node, value)} is given where a score (a sign or a "
+                                     "rule) is expected", bound.node.span,
+                                     notes=(f"it is used as {what} at {node.span}",),
+                                     hint=_atom_hint(value, self.lib)))
+        found = _written(node, value)
+        if isinstance(node, n.Param):
+            found = f"^{node.name} ({_what(value)})"
+        raise CompileError(error("E105", f"{what} must be a score (a sign or a rule), found {found}", node.span,
+                                 hint=_atom_hint(value, self.lib)))
+
+    def _atom(self, atom: n.AtomValue, ctx: _Context | None) -> Fragment | None:
+        """`.nb-5` where a score is expected: the sign the lexicon's [atoms] names."""
+        gloss = self.lib.atoms.get(atom.name)
+        sign = self.lib.sign(gloss) if gloss is not None else None
+        if sign is None:
+            return None
+        ctx = ctx or _Context("<utterance>", atom.span, ())
+        return self._sign_block(atom.name, gloss, sign.duration, atom.span, ctx)
+
+
+# what evaluates each kind of node (functions, not bound methods: a compile makes no cycles)
+EVALUATE = {
+    n.Const: Resolver._const, n.Param: Resolver._param, n.Call: Resolver._call, n.SignNode: Resolver._sign,
+    n.KeyNode: Resolver._key, n.SyncNode: Resolver._sync, n.HoldNode: Resolver._hold, n.SeriesNode: Resolver._series,
+    n.Nothing: Resolver._nothing, n.CstrNode: Resolver._cstr, n.MorphNode: Resolver._morph,
+    n.ManualNode: Resolver._manual_value, n.BoneNode: Resolver._bone,
+}
+
+
+def _boundary(bound: n.Boundary, placed: dict[str, Fragment]) -> float:
+    anchor = placed[bound.label].start if bound.edge == "start" else placed[bound.label].end
+    return anchor + bound.offset
+
+
+def _letters(index: int) -> str:
+    """0 -> A, 25 -> Z, 26 -> AA: the labels of a series' items."""
+    label = ""
+    index += 1
+    while index:
+        index, rest = divmod(index - 1, 26)
+        label = chr(ord("A") + rest) + label
+    return label
+
+
+def _what(value) -> str:
+    """A value's kind, in words."""
+    match value:
+        case float():
+            return f"the number {value:g}"
+        case str():
+            return f"the string {value!r}"
+        case n.Quoted():
+            return f"the name '{value.name}"
+        case n.Point():
+            return f"the point {value.name}"
+        case n.Side():
+            return f"the side {value.name}"
+        case n.AtomValue():
+            return f"the atom .{value.name}"
+        case n.Carried():
+            return "a manual constraint"
+        case n.Constraints():
+            return "constraints"
+        case tuple():
+            return f"a list of {len(value)} items"
+    return type(value).__name__.lower()
+
+
+def _written(node, value) -> str:
+    """How the user wrote a value that is not a score."""
+    if isinstance(node, n.Const) and node.written:
+        prefix = {float: "the number ", str: "the string "}.get(type(node.value), "")
+        if isinstance(node.value, n.Quoted):
+            prefix = "the name "
+        elif isinstance(node.value, n.AtomValue):
+            prefix = "the atom "
+        return prefix + node.written
+    return _what(value)
+
+
+def _atom_hint(value, lib: Library) -> str | None:
+    if isinstance(value, n.AtomValue):
+        known = ", ".join("." + a for a in sorted(lib.atoms, key=lambda a: (len(a), a))[:6])
+        return f"an atom stands for a sign where the lexicon's [atoms] lists it ({known}, ...)"
+    return None
+
+
+def _check_times(fragment: Fragment, span: Span) -> None:
+    """E117: times must stay finite and within MAX_DURATION (float32 in the file)."""
+    import math
+    times = [fragment.start, fragment.end] + [t for b in fragment.blocks for t in (b.start, b.end)]
+    bad = next((t for t in times if not (math.isfinite(t) and abs(t) <= MAX_DURATION)), None)
+    if bad is not None or not fragment.end - fragment.start <= MAX_DURATION:
+        shown = bad if bad is not None else fragment.end - fragment.start
+        raise CompileError(error("E117", f"this utterance reaches a time of {shown:.6g} s, beyond azeec's limit of "
+                                 f"{MAX_DURATION:g} s", span,
+                                 hint="durations and offsets are in seconds; check for a very large number"))
+
+
+def resolve(module: ast.Module, library: Library, morphset: MorphSet, user_files: set[str] | None = None,
+            rest: float = 0.5) -> Score:
+    files = user_files if user_files is not None else {module.file}
+    return Resolver(library, morphset, files).resolve(module, rest=rest)

@@ -1,0 +1,219 @@
+"""Schedule: give every morph a weight curve from the score's face blocks.
+
+1. each face block's motion template gives its morphs eased ramps (motion.py);
+2. intermediate blocks link a block to the next one after a short gap, so the
+   face goes from one apex to the next without dropping to neutral;
+3. concurrent contributions to a morph combine under the morph's policy
+   (templates/combine.toml): the seed's weighted sum by default, max, or
+   priority; a negative net weight goes to the morph's antagonist; the result
+   is clamped to the morph's range. Every conflict resolved is reported;
+4. each corrective (morphsets/correctives.toml) whose AUs move together gets
+   the product of their final curves.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from azeec.pipeline.curves import Contribution, CorrectiveCurve, Envelope, MorphCurve, sorted_unique
+from azeec.base.diagnostics import CompileError, Diagnostic, error, warning
+from azeec.data.library import Library
+from azeec.base.limits import MAX_SWINGS
+from azeec.data.morphset import MorphSet
+from azeec.pipeline.motion import BlockMotion, block_motion, link, swings
+from azeec.pipeline.score import Score
+
+DEFAULT_LINK_GAP = 0.4
+DEFAULT_COMBINE = "templates/combine.toml"
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """The scheduled animation: one curve per morph that moves."""
+    duration: float
+    curves: dict[str, MorphCurve]
+    motions: tuple[BlockMotion, ...] = ()
+    links: tuple[tuple[str, str], ...] = ()
+    diagnostics: tuple[Diagnostic, ...] = ()
+    joints: dict[str, MorphCurve] = field(default_factory=dict)   # head, neck and eye channels, degrees
+
+    def weights(self, t: float) -> dict[str, float]:
+        return {m: float(c.value(t)[0]) for m, c in self.curves.items()}
+
+
+def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float = DEFAULT_LINK_GAP,
+             combine_file: str = DEFAULT_COMBINE) -> Timeline:
+    """`combine_file`: where the policies came from, for the hints (the user's --combine FILE)."""
+    _within_budget(score, library)
+    motions = [block_motion(b, library.motions[b.motion.template]) for b in score.face_blocks()]
+    links = link(motions, link_gap) if link_gap >= 0 else []
+    priorities = library.combine.get("priority", {})
+    own: dict[str, list[Contribution]] = {}
+    for motion in motions:
+        block = motion.block
+        origin, priority = str(block.origin), priorities.get(block.rule, 0.0)
+        for morph, ramps in motion.ramps.items():
+            own.setdefault(morph, []).append(Contribution(
+                Envelope(tuple(ramps)), motion.weights[morph], block.rule, origin, block.label, priority,
+                block.origin))
+    policies = library.combine.get("morphs", {})
+    default = library.combine.get("default", "sum")
+    curves: dict[str, MorphCurve] = {}
+    quiet: list[MorphCurve] = []
+    for morph in morphset.morphs:
+        mine = tuple(own.get(morph.id, ()))
+        antagonist = morph.antagonist
+        borrowed = tuple(own.get(antagonist, ())) if antagonist else ()
+        if not any(c.weight < 0 for c in borrowed):
+            borrowed = ()
+        if not mine and not borrowed:
+            continue
+        curve = MorphCurve(morph.id, mine, antagonist, borrowed, morph.low, morph.high,
+                           policies.get(morph.id, default))
+        if _moves(curve):
+            curves[morph.id] = curve
+        elif antagonist is None:
+            quiet.append(curve)    # it never rises: say so if a negative weight was cut to 0
+    diagnostics = [warning("W203", f"face block {m.block.label} of {m.block.rule} lasts "
+                           f"{m.block.duration * 1000:.3g} ms, too short to show; it is left out",
+                           m.block.origin, hint="give the block at least two frames (34 ms)")
+                   for m in motions if not m.ramps and m.weights]
+    diagnostics += [d for curve in quiet for d in clamp_warnings(curve, combine_file)]
+    diagnostics += [d for curve in curves.values()
+                    for d in clamp_warnings(curve, combine_file) + override_warnings(curve, combine_file)]
+    joints = joint_curves(own, library)
+    diagnostics += [d for curve in joints.values()
+                    for d in clamp_warnings(curve, combine_file) + override_warnings(curve, combine_file)]
+    curves.update(corrective_curves(curves, morphset))
+    return Timeline(score.duration, curves, tuple(motions),
+                    tuple((a.block.label, b.block.label) for a, b in links), tuple(diagnostics), joints)
+
+
+def joint_curves(own: dict[str, list[Contribution]], library: Library) -> dict[str, MorphCurve]:
+    """The head, neck and eye channels (morphsets/joints.toml): signed angles in degrees,
+    combined under the same policies as morphs and clamped to the channel's range."""
+    from azeec.pipeline.joints import load_joints
+
+    policies = library.combine.get("morphs", {})
+    default = library.combine.get("default", "sum")
+    curves = {}
+    for channel in load_joints().channels.values():
+        mine = tuple(c for c in own.get(channel.id, ()) if c.weight != 0)
+        if mine:
+            curves[channel.id] = MorphCurve(channel.id, mine, None, (), -channel.range, channel.range,
+                                            policies.get(channel.id, default))
+    return curves
+
+
+def _within_budget(score: Score, library: Library) -> None:
+    """E116 before the work: oscillate and alternate keys make a ramp pair per cycle."""
+    total = 0
+    for block in score.face_blocks():
+        total += swings(block, library.motions[block.motion.template])
+        if total > MAX_SWINGS:
+            raise CompileError(error(
+                "E116", f"this input expands into too much work: more than {MAX_SWINGS:,} oscillation "
+                f"cycles or turns (this {block.motion.template} key of {block.duration:g} s adds its share)",
+                block.origin, hint="use a longer 'period or shorter keys; docs/diagnostics.md lists azeec's limits"))
+
+
+def corrective_curves(curves: dict[str, MorphCurve], morphset: MorphSet) -> dict[str, CorrectiveCurve]:
+    """A curve per corrective whose AUs all move, and somewhere at once: the product of
+    their final curves (a departure from the seed's plain sum, docs/avatar.md)."""
+    out = {}
+    for corrective in morphset.correctives:
+        if all(au in curves for au in corrective.aus):
+            curve = CorrectiveCurve(corrective.name, tuple(curves[au] for au in corrective.aus))
+            t = _samples(curve)
+            if len(t) and np.any(curve.support(t)) and np.max(curve.value(t)) > 1e-9:
+                out[corrective.name] = curve
+    return out
+
+
+def _moves(curve: MorphCurve) -> bool:
+    """Something can lift the morph above neutral: a positive contribution of
+    its own, or a negative one to its antagonist."""
+    return any(c.weight > 0 for c in curve.own) or any(c.weight < 0 for c in curve.borrowed)
+
+
+def _stretches(mask: np.ndarray):
+    """(first, last) index pairs of the runs where mask is true."""
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
+    return list(zip(edges[::2], edges[1::2] - 1))
+
+
+def _samples(curve: MorphCurve, per_interval: int = 16) -> np.ndarray:
+    """Times across every interval between the curve's knots, sorted."""
+    knots = curve.knots()
+    if len(knots) < 2:
+        return np.array(knots, dtype=float)
+    return sorted_unique(curve.grid(knots, per_interval).reshape(-1))
+
+
+def _names(contributions, most: int = 5) -> str:
+    """The rules involved, the first few by name (deep nesting can involve thousands)."""
+    distinct = list(dict.fromkeys(f"{c.rule} ({c.origin})" for c in contributions))
+    named = distinct[:most]
+    if len(distinct) > most:
+        named.append(f"and {len(distinct) - most} more")
+    return ", ".join(named) or "?"
+
+
+def clamp_warnings(curve: MorphCurve, combine_file: str = DEFAULT_COMBINE) -> list[Diagnostic]:
+    """One warning per stretch of time where the combination leaves the morph's range."""
+    if not curve.may_leave_range():
+        return []
+    t = _samples(curve)
+    raw, _ = curve.raw(t)
+    out = (raw > curve.high + 1e-9) | (raw < curve.low - 1e-9)
+    found: list[Diagnostic] = []
+    for i, j in _stretches(out):
+        excess = np.where(raw[i:j + 1] > curve.high, raw[i:j + 1] - curve.high, curve.low - raw[i:j + 1])
+        worst = i + int(np.argmax(excess))
+        at = float(t[worst])
+        bound = curve.high if raw[worst] > curve.high else curve.low
+        active = [c for c in curve.sources() if c.envelope.start <= at <= c.envelope.end]
+        found.append(warning(
+            "W201", f"morph {curve.morph} sums to {raw[worst]:.2f} at {at:.2f} s and is clamped to {bound:g} "
+            f"from {t[i]:.2f} s to {t[j]:.2f} s; rules: {_names(active)}", active[0].span if active else None,
+            hint=f"lower a weight, or give the morph another combination policy in {combine_file}"))
+    return found
+
+
+MAX_OVERRIDES_REPORTED = 20
+
+
+def override_warnings(curve: MorphCurve, combine_file: str = DEFAULT_COMBINE) -> list[Diagnostic]:
+    """Under max and priority, report where one rule's contribution set another's aside:
+    under priority wherever both are present, the higher level winning; under max wherever
+    one is the stronger while the other is present (either may win, and in turn). Under max
+    a raise and a pull below neutral both apply, so only contributions of one sign compete."""
+    found: list[Diagnostic] = []
+    for c, d in curve.overlapping_pairs_lazily():
+        if curve.policy == "priority" and c.priority == d.priority:
+            continue
+        if curve.policy == "max" and (c.weight > 0) != (d.weight > 0):
+            continue
+        if len(found) >= MAX_OVERRIDES_REPORTED:    # hundreds of overlapping blocks: say so once
+            found.append(warning("W202", f"morph {curve.morph}: more contributions set aside; not shown",
+                                 c.span, hint=f"policies and priorities are set in {combine_file}"))
+            break
+        t = np.linspace(max(c.envelope.start, d.envelope.start), min(c.envelope.end, d.envelope.end), 257)
+        present = {id(x): x.presence(t)[0] > 1e-6 for x in (c, d)}
+        if curve.policy == "priority":
+            winner, loser = (c, d) if c.priority > d.priority else (d, c)
+            stretches = [(winner, loser, present[id(c)] & present[id(d)],
+                          f"priority {winner.priority:g} over {loser.priority:g}")]
+        else:
+            strength = {id(x): np.abs(x.envelope.eval(t)[0]) for x in (c, d)}
+            how = "the stronger contribution wins (max)"
+            stretches = [(w, lo, (strength[id(w)] > strength[id(lo)] + 1e-9) & present[id(lo)], how)
+                         for w, lo in ((c, d), (d, c))]
+        for winner, loser, where, how in stretches:
+            for a, b in _stretches(where):
+                found.append(warning(
+                    "W202", f"morph {curve.morph}: {winner.rule} ({winner.origin}) overrides {loser.rule} "
+                    f"({loser.origin}) from {t[a]:.2f} s to {t[b]:.2f} s; {how}", winner.span,
+                    hint=f"policies and priorities are set in {combine_file}"))
+    return found
