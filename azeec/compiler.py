@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from azeec.base.diagnostics import CompileError, Diagnostic, Sources
+from azeec.base.diagnostics import codes as diag
 
 
 @dataclass(frozen=True)
@@ -89,10 +90,9 @@ def _compile(text: str, file: str, options: Options, sources: Sources | None, ex
     result.diagnostics += library.diagnostics
     result.module = parse(text, file, options.notation)
     if not result.module.utterances:
-        from azeec.base.diagnostics import Span, error
-        raise CompileError(error("E013", "nothing to animate: the file holds no utterance" +
-                                 (" (only comments)" if text.strip() else " (it is empty)"), Span(file, 1, 1),
-                                 hint="write an utterance, such as big-threatening(hot())"))
+        from azeec.base.diagnostics import Span
+        raise CompileError(diag.nothing_to_animate(Span(file, 1, 1),
+                                                   why="only comments" if text.strip() else "it is empty"))
     result.score = resolve(result.module, library, morphset, {file}, rest=options.rest)
     result.diagnostics += result.score.diagnostics
     if options.blinks:
@@ -148,15 +148,12 @@ def _compile(text: str, file: str, options: Options, sources: Sources | None, ex
 
 def _sampling_within_budget(timeline, fps: float) -> None:
     """E116 before --sample builds its keys: a row of samples per moving morph."""
-    from azeec.base.diagnostics import error
     from azeec.base.limits import MAX_SAMPLES
 
     samples = (timeline.duration * fps + 2) * max(1, len(timeline.curves))
     if samples > MAX_SAMPLES:
-        raise CompileError(error(
-            "E116", f"--sample {fps:g} over {timeline.duration:g} s of {len(timeline.curves)} morphs would make "
-            f"{samples:,.0f} samples, more than {MAX_SAMPLES:,}",
-            hint="sample fewer frames per second, or leave out --sample (exact CUBICSPLINE curves)"))
+        raise CompileError(diag.too_many_samples(fps=fps, duration=timeline.duration, morphs=len(timeline.curves),
+                                                 samples=samples, limit=MAX_SAMPLES))
 
 
 def compile_file(path: Path, options: Options = Options(), sources: Sources | None = None,

@@ -105,7 +105,7 @@ def test_no_import_cycles():
 @pytest.mark.xfail(reason="until the house step's module splits land (run with --runxfail)", strict=False)
 @pytest.mark.parametrize("folder", RUNTIME)
 def test_runtime_modules_stay_small(folder):
-    paths = [PACKAGE / "compiler.py"] if folder == "compiler" else sorted((PACKAGE / folder).glob("*.py"))
+    paths = [PACKAGE / "compiler.py"] if folder == "compiler" else sorted((PACKAGE / folder).rglob("*.py"))
     assert paths
     long = {p.name: n for p in paths if (n := len(p.read_text().splitlines())) > 400}
     assert not long, f"azeec/{folder}: over 400 lines: {long}"

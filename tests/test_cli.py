@@ -155,3 +155,52 @@ def test_errors_keep_their_exit_status_when_nobody_reads_stderr(tmp_path):
     finally:
         os.close(write)
     assert not (tmp_path / "bad.glb").exists()
+
+
+def _json_lines(stderr: str) -> list[dict]:
+    import json
+    return [json.loads(line) for line in stderr.splitlines()]
+
+
+def test_every_command_takes_diagnostics_json_with_the_same_exit_codes(tmp_path):
+    """Each command's failure, as text and as JSON lines: same status, same codes, nothing else on stderr."""
+    bad = tmp_path / "bad.azee"
+    bad.write_text("big-threatning(hot())\n")
+    good = tmp_path / "good.azee"
+    good.write_text("hot()\n")
+    rules = tmp_path / "r.azee"
+    rules.write_text("wobble\nazop\n 'w\n 'nodefault\n key\n  1\n  cstr\n   morph\n    'AU12\n    ^w\n    ^w\n")
+    not_glb = tmp_path / "a.glb"
+    not_glb.write_bytes(b"not a glb")
+    runs = {
+        "compile": (["compile", str(bad), "-o", str(tmp_path / "x.glb")], 1, ["E101"]),
+        "check": (["check", str(bad)], 1, ["E101"]),
+        "plot": (["plot", str(bad), "-o", str(tmp_path / "x.png")], 1, ["E101"]),
+        "rules": (["rules", "--check", "--rules", str(rules)], 1, ["E113"]),
+        "fmt": (["fmt", "--to", "vertical", str(tmp_path / "missing.azee")], 1, ["E301"]),
+        "avatar-check": (["avatar-check", str(not_glb)], 1, ["E501"]),
+        "view": (["view", str(bad), "--static", str(tmp_path / "x.html")], 1, ["E101"]),
+        "compile -o missing/": (["compile", str(good), "-o", str(tmp_path / "no" / "x.glb")], 3, ["E304"]),
+        "compile over its input": (["compile", str(good), "-o", str(good)], 2, ["E303"]),
+    }
+    for name, (args, status, codes) in runs.items():
+        text = run_cli(*args)
+        as_json = run_cli(*args, "--diagnostics", "json")
+        assert text.returncode == as_json.returncode == status, (name, text.stderr, as_json.stderr)
+        found = _json_lines(as_json.stderr)
+        assert [d["code"] for d in found] == codes == re.findall(r"error\[(E\d{3})\]", text.stderr), \
+            (name, text.stderr, as_json.stderr)
+        assert text.stdout == as_json.stdout, name
+        assert all(f"error[{d['code']}]: {d['message']}" in text.stderr for d in found), (name, text.stderr)
+    morphs = run_cli("morphs", "--diagnostics", "json")
+    assert morphs.returncode == 0 and morphs.stderr == "" and "AU12" in morphs.stdout
+
+
+def test_usage_errors_as_json_exit_2():
+    shown = run_cli("compile", "x.azee", "--sample", "-3", "--diagnostics", "json")
+    (found,) = _json_lines(shown.stderr)
+    assert shown.returncode == 2 and found["code"] is None and found["severity"] == "error"
+    assert "--sample" in found["message"] and found["span"] is None
+    shown = run_cli("compile", "x.azee", "--sample", "30", "--interpolation", "cubic", "--diagnostics", "json")
+    (found,) = _json_lines(shown.stderr)
+    assert shown.returncode == 2 and found["message"].startswith("--sample writes LINEAR keys")

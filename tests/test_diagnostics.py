@@ -2,6 +2,7 @@
 docs/diagnostics.md."""
 from __future__ import annotations
 
+import json
 import re
 import struct
 import sys
@@ -10,7 +11,9 @@ from pathlib import Path
 import pytest
 
 from conftest import cli
-from azeec.base.diagnostics import CompileError
+from azeec.base.diagnostics import CompileError, Span
+from azeec.base.diagnostics import codes as diag
+from azeec.base.diagnostics.codes import CODES, MESSAGES
 
 ROOT = Path(__file__).resolve().parent.parent
 CODE = re.compile(r"\b([EW]\d{3})\b")
@@ -84,8 +87,8 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("code", sorted(CASES))
-def test_each_code(tmp_path, monkeypatch, code):
+def _case(tmp_path, monkeypatch, code) -> tuple[list, Path, str | None]:
+    """The files of CASES[code] in tmp_path: (the command line, the source, the expected line:col)."""
     source, files, options, command, where = CASES[code]
     monkeypatch.chdir(tmp_path)
     src = tmp_path / "u.azee"
@@ -95,7 +98,13 @@ def test_each_code(tmp_path, monkeypatch, code):
         (tmp_path / name).write_bytes(body if isinstance(body, bytes) else body.encode())
     options = [o.replace("{src}", str(src)) for o in options]
     out = ["-o", str(tmp_path / "u.glb")] if command == "compile" and "-o" not in options else []
-    status, stderr = cli(command, src, *out, *options)
+    return [command, src, *out, *options], src, where
+
+
+@pytest.mark.parametrize("code", sorted(CASES))
+def test_each_code(tmp_path, monkeypatch, code):
+    args, src, where = _case(tmp_path, monkeypatch, code)
+    status, stderr = cli(*args)
     found = [m for m in LINE.finditer(stderr) if m["code"] == code]
     assert found, f"no {code} in:\n{stderr}"
     assert "Traceback" not in stderr
@@ -117,11 +126,11 @@ def test_e008_file_too_large(tmp_path):
 
 
 def test_e009_out_of_memory_is_a_diagnostic(tmp_path, monkeypatch):
-    import azeec.compiler
+    import azeec.cli.commands
 
     def boom(*args, **kwargs):
         raise MemoryError
-    monkeypatch.setattr(azeec.compiler, "compile_file", boom)
+    monkeypatch.setattr(azeec.cli.commands, "compile_file", boom)
     src = tmp_path / "u.azee"
     src.write_text("hot()\n")
     status, stderr = cli("check", src)
@@ -188,29 +197,100 @@ def test_hints_name_the_nearest_candidates(tmp_path):
     assert "'AU12" in stderr
 
 
-def _codes_in(paths) -> set[str]:
-    found = set()
-    for path in paths:
-        for line in path.read_text("utf-8").splitlines():
-            if re.search(r"""(error|warning)\(\s*["']|\[[EW]\d{3}\]|["'][EW]\d{3}["']""", line):
-                found |= set(CODE.findall(line))
-    return found
+def _documented() -> dict[str, tuple[str, str]]:
+    """code -> (title, severity) as docs/diagnostics.md gives them under `### CODE: title`."""
+    text = (ROOT / "docs" / "diagnostics.md").read_text("utf-8")
+    return {m[1]: (m[2], m[3]) for m in re.finditer(r"^### ([EW]\d{3}): (.*)\nSeverity: (\w+)", text, re.M)}
 
 
-def test_every_code_is_documented_and_every_documented_code_exists():
-    source = _codes_in(sorted((ROOT / "azeec").rglob("*.py")))
-    doc = ROOT / "docs" / "diagnostics.md"
-    documented = set(re.findall(r"^### ([EW]\d{3})\b", doc.read_text("utf-8"), re.M))
-    assert source - documented == set(), f"codes missing from docs/diagnostics.md: {sorted(source - documented)}"
-    assert documented - source == set(), f"documented codes no longer used: {sorted(documented - source)}"
+def test_every_code_of_the_table_is_documented_with_its_title_and_severity_and_nothing_else():
+    documented = _documented()
+    table = {code: (c.title, c.severity.value) for code, c in CODES.items()}
+    assert len(table) >= 60 and len(documented) == len(re.findall(
+        r"^### ", (ROOT / "docs" / "diagnostics.md").read_text("utf-8"), re.M))
+    assert sorted(table.keys() - documented.keys()) == [], "codes missing from docs/diagnostics.md"
+    assert sorted(documented.keys() - table.keys()) == [], "documented codes not in the table"
+    assert {c: t for c, t in table.items() if documented[c] != t} == {}, "titles or severities differ"
+
+
+def _used(name: str, text: str) -> bool:
+    return re.search(rf"\bdiag\.{name}\b", text) is not None
+
+
+def test_every_message_of_the_table_is_said_somewhere_and_nothing_else_is():
+    """No raise site builds its own text: each diagnostic is a message of the table."""
+    sources = {p: p.read_text("utf-8") for p in sorted((ROOT / "azeec").rglob("*.py"))
+               if "base/diagnostics" not in p.as_posix()}
+    text = "\n".join(sources.values())
+    assert len(MESSAGES) >= 140
+    assert [n for n in MESSAGES if not _used(n, text)] == [], "messages of the table nobody says"
+    assert sorted({m.code.code for m in MESSAGES.values() if m.code.code}) == sorted(CODES), "codes with no message"
+    built = [str(p.relative_to(ROOT)) for p, t in sources.items()
+             if re.search(r"\bDiagnostic\(|\berror\[|\bwarning\[", t)]
+    assert built == [], "diagnostics built outside the table"
+
+
+def test_a_message_takes_exactly_its_fields():
+    span = Span("u.azee", 1, 1)
+    d = diag.unknown_rule(span, name="frob", hint="did you mean frog?")
+    assert (d.code, d.message, d.hint, dict(d.fields)) == ("E101", "unknown rule frob", "did you mean frog?",
+                                                           {"name": "frob"})
+    with pytest.raises(TypeError):
+        diag.unknown_rule(span, nom="frob")
+    with pytest.raises(TypeError):
+        diag.unknown_rule(span, name="frob", extra=1)
+    with pytest.raises(TypeError):   # its hint is in the table
+        diag.bad_indentation(span, hint="another")
 
 
 def test_every_code_is_tested_somewhere():
-    source = _codes_in(sorted((ROOT / "azeec").rglob("*.py")))
     tests = "\n".join(p.read_text("utf-8") for p in (ROOT / "tests").glob("test_*.py"))
-    untested = {c for c in source if c not in CASES and not re.search(rf"\b{c}\b", tests.replace(
+    untested = {c for c in CODES if c not in CASES and not re.search(rf"\b{c}\b", tests.replace(
         "test_diagnostics.py", ""))}
     assert untested == set(), f"codes no test mentions: {sorted(untested)}"
+
+
+@pytest.mark.parametrize("code", sorted(CASES))
+def test_each_code_as_json(tmp_path, monkeypatch, code):
+    """--diagnostics json: the same diagnostics and exit code as the text, one JSON object a line."""
+    args, src, where = _case(tmp_path, monkeypatch, code)
+    status, text = cli(*args)
+    json_status, lines = cli(*args, "--diagnostics", "json")
+    found = [json.loads(line) for line in lines.splitlines()]
+    assert json_status == status and found, lines
+    assert [d["code"] for d in found] == [m["code"] for m in LINE.finditer(text)], (text, lines)
+    first = next(d for d in found if d["code"] == code)
+    assert set(first) == {"code", "severity", "message", "hint", "span", "secondary", "notes", "fields"}
+    assert first["severity"] == ("error" if code[0] == "E" else "warning")
+    assert f"{first['severity']}[{code}]: {first['message']}" in text
+    assert first["hint"] is None or f"  = hint: {first['hint']}" in text
+    if where is not None:
+        assert f"{first['span']['line']}:{first['span']['col']}" == where, first
+
+
+def test_a_duplicate_argument_shows_where_it_was_first_given(tmp_path):
+    src = tmp_path / "u.azee"
+    src.write_text("big-threatening(sig: hot(), sig: hot())\n")
+    status, text = cli("check", src)
+    assert status == 1
+    assert text.splitlines()[1:] == ["   1 | big-threatening(sig: hot(), sig: hot())",
+                                     "     |                             ^^^^^^^^^^",
+                                     "     |                 ---------- first given here"], text
+    status, lines = cli("check", src, "--diagnostics", "json")
+    (found,) = [json.loads(line) for line in lines.splitlines()]
+    assert status == 1 and found["secondary"] == [
+        {"label": "first given here", "span": {"file": str(src), "line": 1, "col": 17, "end_line": 1, "end_col": 27}}]
+    assert found["span"] == {"file": str(src), "line": 1, "col": 29, "end_line": 1, "end_col": 39}
+    assert found["fields"] == {"arg": "sig", "rule": "big-threatening"}
+
+
+def test_a_first_occurrence_on_an_earlier_line_is_quoted_before(tmp_path):
+    src = tmp_path / "u.azee"
+    src.write_text("info-about(\n  topic: hier(),\n  info: paris(),\n  topic: 3)\n")
+    status, text = cli("check", src)
+    assert status == 1 and text.splitlines()[1:5] == [
+        "   2 |   topic: hier(),", "     |   ------------- first given here",
+        "   4 |   topic: 3)", "     |   ^^^^^^^^"], text
 
 
 def test_w302_target_weight_passes_one(tmp_path):
@@ -236,3 +316,17 @@ def test_a_named_argument_is_underlined_whole(tmp_path, source, caret):
     assert status == 1 and "error[E110]" in stderr
     underline = [line.split("|", 1)[1][1:] for line in stderr.splitlines() if "^" in line]
     assert underline == [caret], stderr
+
+
+def test_json_names_where_the_rule_is_defined_and_the_text_stays_as_it_was(tmp_path):
+    rules = tmp_path / "r.azee"
+    rules.write_text("wobble\nazop\n 'w\n 'nodefault\n key\n  1\n  cstr\n   morph\n    'AU12\n    ^w\n")
+    src = tmp_path / "u.azee"
+    src.write_text("wobble(v: 1)\n")
+    status, text = cli("check", src, "--rules", rules)
+    assert status == 1 and "defined here" not in text and "error[E103]" in text
+    status, lines = cli("check", src, "--rules", rules, "--diagnostics", "json")
+    found = [json.loads(line) for line in lines.splitlines()]
+    e103 = next(d for d in found if d["code"] == "E103")
+    assert [(s["label"], s["span"]["file"], s["span"]["line"]) for s in e103["secondary"]] == [
+        ("defined here", str(rules), 1)], e103

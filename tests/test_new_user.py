@@ -240,7 +240,7 @@ def _options(parser) -> dict[str, set[str]]:
 
 
 def test_help_and_readme_list_every_option_and_exit_code():
-    from azeec.cli.app import build_parser
+    from azeec.cli.parser import build_parser
     parser = build_parser()
     readme = (ROOT / "README.md").read_text("utf-8")
     for command, options in _options(parser).items():

@@ -24,7 +24,8 @@ import pytest
 
 import jsbridge
 from azeec.compiler import Options, compile_file
-from azeec.base.diagnostics import CompileError, Sources, render
+from azeec.base.diagnostics import CompileError, Sources
+from azeec.base.diagnostics.render import render
 
 ROOT = Path(__file__).resolve().parent.parent
 SHOTS = ROOT / "out" / "view"

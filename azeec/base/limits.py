@@ -8,6 +8,9 @@ from __future__ import annotations
 import sys
 import threading
 
+from azeec.base.diagnostics import CompileError, Span
+from azeec.base.diagnostics import codes as diag
+
 MAX_FILE_BYTES = 10 * 1024 * 1024   # an .azee source, a lexicon or a template file (E008)
 MAX_NESTING = 10_000                # levels of nesting in one expression (E007)
 MAX_AVATAR_BYTES = 512 * 1024 * 1024  # an avatar .glb/.gltf and its buffers and images, together (E008)
@@ -106,8 +109,6 @@ def read_input(path, limit: int, what: str = "", dir_fd: int | None = None) -> b
     import os
     import stat
 
-    from azeec.base.diagnostics import CompileError, error
-
     label = f"{what} {path}" if what else str(path)
     flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0) | (os.O_NOFOLLOW if dir_fd is not None else 0)
     try:
@@ -115,14 +116,14 @@ def read_input(path, limit: int, what: str = "", dir_fd: int | None = None) -> b
     except OSError as exc:
         why = "it is a symbolic link (not followed)" if exc.errno == errno.ELOOP and dir_fd is not None \
             else exc.strerror or str(exc)
-        raise CompileError(error("E301", f"cannot read {label}: {why}")) from None
+        raise CompileError(diag.cannot_read(label=label, why=why)) from None
     except ValueError as exc:   # a NUL in the name
-        raise CompileError(error("E301", f"cannot read {label}: {exc}")) from None
+        raise CompileError(diag.cannot_read(label=label, why=exc)) from None
     try:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
             kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
-            raise CompileError(error("E301", f"cannot read {label}: it is {kind}"))
+            raise CompileError(diag.not_a_file(label=label, kind=kind))
         if info.st_size > limit:
             raise _too_large(label, path, limit)
         _READ[(info.st_dev, info.st_ino)] = str(path)
@@ -138,23 +139,20 @@ def read_input(path, limit: int, what: str = "", dir_fd: int | None = None) -> b
                 raise _too_large(label, path, limit)
         return b"".join(chunks)
     except OSError as exc:
-        raise CompileError(error("E301", f"cannot read {label}: {exc.strerror or exc}")) from None
+        raise CompileError(diag.cannot_read(label=label, why=exc.strerror or exc)) from None
     finally:
         os.close(fd)
 
 
 def _too_large(label: str, path, limit: int):
-    from azeec.base.diagnostics import CompileError, Span, error
     size = f"{limit // (1024 * 1024)} MB" if limit >= 1024 * 1024 else f"{limit // 1024} KB"
-    return CompileError(error("E008", f"{label} is larger than {size}", Span(str(path), 1, 1),
-                              hint="split it into several files" if limit == MAX_FILE_BYTES else None))
+    return CompileError(diag.file_too_large(Span(str(path), 1, 1), label=label, size=size,
+                                            hint="split it into several files" if limit == MAX_FILE_BYTES else None))
 
 
 def read_text(path, what: str = "", limit: int = MAX_FILE_BYTES) -> str:
     """A user's text file (source, lexicon, rules, profile), or a diagnostic:
     E301 unreadable, E302 not UTF-8 (at its line:col), E008 too large."""
-    from azeec.base.diagnostics import CompileError, Span, error
-
     label = f"{what} {path}" if what else str(path)
     raw = read_input(path, limit, what)
     try:
@@ -163,8 +161,7 @@ def read_text(path, what: str = "", limit: int = MAX_FILE_BYTES) -> str:
         before = raw[:exc.start]
         line = before.count(b"\n") + 1
         column = len(before[before.rfind(b"\n") + 1:].decode("utf-8", "replace")) + 1
-        raise CompileError(error("E302", f"{label} is not UTF-8 text (byte {exc.start})",
-                                 Span(str(path), line, column), hint="save the file as UTF-8")) from None
+        raise CompileError(diag.not_utf8(Span(str(path), line, column), label=label, start=exc.start)) from None
     # A byte-order mark (Windows editors) is no text; a lone CR (old Mac files) ends a line, as CRLF does
     text = text.removeprefix("\ufeff")
     if "\r" in text:

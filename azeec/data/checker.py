@@ -13,7 +13,8 @@ from dataclasses import replace
 
 from azeec.data import nodes as n
 from azeec.language import syntax as ast
-from azeec.base.diagnostics import Diagnostic, Span, did_you_mean, error, warning
+from azeec.base.diagnostics import Diagnostic, Label, Span, did_you_mean
+from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_DURATION
 from azeec.data.constraints import ManualConstraint, MorphConstraint, Motion
 from azeec.language.syntax import MANUAL_OPERATORS
@@ -35,8 +36,8 @@ class Checker:
         self.default_sign_duration = default_sign_duration
         self.diagnostics: list[Diagnostic] = []
 
-    def _error(self, *args, **kwargs) -> None:
-        self.diagnostics.append(error(*args, **kwargs))
+    def _error(self, diagnostic: Diagnostic) -> None:
+        self.diagnostics.append(diagnostic)
 
     # -- entry points ----------------------------------------------------------------
     def rule(self, rule: n.Rule) -> n.Rule:
@@ -77,9 +78,9 @@ class Checker:
         if ref.name in n.SPACE_POINTS:
             return n.Const(n.Point(ref.name), ref.span, "^" + ref.name)
         known = sorted(scope or ())
-        self._error("E108", f"nothing is called ^{ref.name} here", ref.span,
-                    hint=did_you_mean(ref.name, known, quote="^")
-                    or (f"this rule's parameters are: {', '.join('^' + k for k in known)}" if known else None))
+        self._error(diag.unknown_reference(
+            ref.span, ref=ref.name, hint=did_you_mean(ref.name, known, quote="^")
+            or (f"this rule's parameters are: {', '.join('^' + k for k in known)}" if known else None)))
         return n.Const(None, ref.span, "^" + ref.name)
 
     def _carried_args(self, args, scope) -> tuple:
@@ -106,13 +107,13 @@ class Checker:
                 return n.Const(n.Carried({"name": name}), expr.span, name)
         hint = did_you_mean(name, self.lib.names())
         if expr.args:
-            self._error("E101", f"unknown rule {name}", expr.span, hint=hint or "`azeec rules` lists the rules")
+            self._error(diag.unknown_rule(expr.span, name=name, hint=hint or "`azeec rules` lists the rules"))
             for arg in expr.args:
                 self.node(arg.value, scope)
             return n.Const(None, expr.span, name)
-        self.diagnostics.append(warning(
-            "W101", f"unknown sign {name}: played as a lexical sign of {self.default_sign_duration:g} s",
-            expr.span, hint=hint or "add it to a lexicon (--lexicon FILE) to give it a duration"))
+        self.diagnostics.append(diag.unknown_sign(
+            expr.span, name=name, seconds=self.default_sign_duration,
+            hint=hint or "add it to a lexicon (--lexicon FILE) to give it a duration"))
         return n.SignNode(name, False, None, expr.span)
 
     def _sign(self, expr: ast.Apply, scope, known: bool):
@@ -120,14 +121,12 @@ class Checker:
         placement = None
         for i, arg in enumerate(expr.args):
             if i > 0 or (arg.name is not None and arg.name not in POINT_PARAMETERS):
-                self._error("E112", f"{expr.name} is a lexical sign: it takes at most a placement (a point)",
-                            arg.span, hint=f"write {expr.name}() or {expr.name}(^Rssp)")
+                self._error(diag.sign_with_arguments(arg.span, sign=expr.name))
                 continue
             placement = self._point(arg.value, scope)
             if not isinstance(placement, (n.Const, n.Param)) or (
                     isinstance(placement, n.Const) and not isinstance(placement.value, n.Point)):
-                self._error("E112", f"the placement of the sign {expr.name} must be a point of the signing space "
-                            f"(^Rssp, ^Lssp, ^Cssp or a name), found {ast.describe(arg.value)}", arg.span)
+                self._error(diag.placement_not_point_found(arg.span, sign=expr.name, found=ast.describe(arg.value)))
                 placement = None
         return n.SignNode(expr.name, known, placement, expr.span)
 
@@ -153,21 +152,24 @@ class Checker:
         problems: list[Diagnostic] = []
         unknown = [a for a in expr.args if a.name is not None and a.name not in by_name]
         named = {a.name for a in expr.args if a.name is not None}
+        defined = (Label(rule.span, "defined here", in_text=False),)   # for an editor; the text stays as it was
         for arg in expr.args:
             if arg.name is None:
                 continue
             param = by_name.get(arg.name)
             if param is None:
                 missing = [p for p in names if p not in named and by_name[p].default is None]
-                problems.append(error(
-                    "E103", f"{rule.name} has no parameter {arg.name}", arg.span,
+                problems.append(diag.unknown_parameter(
+                    arg.span, rule=rule.name, arg=arg.name, labels=defined,
                     hint=did_you_mean(arg.name, missing) or did_you_mean(arg.name, names)
                     or f"expected {rule.signature()}"))
                 self.node(arg.value, scope)
             elif param.variadic:
                 items.append(self._argument(param, arg.value, scope))
             elif param.name in given:
-                problems.append(error("E110", f"argument {arg.name} of {rule.name} is given twice", arg.span))
+                first = next(a for a in expr.args if a.name == arg.name)
+                problems.append(diag.duplicate_argument(arg.span, arg=arg.name, rule=rule.name,
+                                                        labels=(Label(first.span, "first given here"),)))
             else:
                 given[param.name] = self._argument(param, arg.value, scope)
         free = [p for p in params if not p.variadic and p.name not in named]
@@ -180,19 +182,19 @@ class Checker:
         elif rest:
             written = ", ".join(_written(a.value) if a.name is None else f"{a.name}: {_written(a.value)}"
                                 for a in expr.args)
-            problems.append(error(
-                "E104", f"{rule.name} takes {len(names)} argument{'s' * (len(names) != 1)}, given "
-                f"{len(expr.args)}: {written}", rest[0].span, hint=f"expected {rule.signature()}"))
+            problems.append(diag.too_many_arguments(rest[0].span, rule=rule.name, expected=len(names),
+                                                    plural="s" * (len(names) != 1), given=len(expr.args),
+                                                    arguments=written, signature=rule.signature(), labels=defined))
             for arg in rest:
                 self.node(arg.value, scope)
         if not unknown:   # a misspelt name is one error, not also a missing argument
             for param in params:
                 if param.default is None and not param.variadic and param.name not in given:
-                    problems.append(error("E102", f"{rule.name} needs its argument {param.name}", expr.span,
-                                          hint=f"expected {rule.signature()}"))
+                    problems.append(diag.missing_argument(expr.span, rule=rule.name, param=param.name,
+                                                          signature=rule.signature(), labels=defined))
             if variadic is not None and not items:
-                problems.append(error("E102", f"{rule.name} needs at least one {variadic.name}", expr.span,
-                                      hint=f"expected {rule.signature()}"))
+                problems.append(diag.missing_variadic(expr.span, rule=rule.name, param=variadic.name,
+                                                      signature=rule.signature(), labels=defined))
         self.diagnostics += problems
         bound = tuple((p.name, tuple(items) if p.variadic else given[p.name]) for p in params
                       if p.variadic or p.name in given)
@@ -204,8 +206,7 @@ class Checker:
         value = self._point(expr, scope)
         if not isinstance(value, n.Param) and not (isinstance(value, n.Const) and isinstance(value.value, n.Point)):
             if not (isinstance(value, n.Const) and value.value is None):
-                self._error("E105", f"'{param.name} takes a point of the signing space (^Rssp, ^Lssp, ^Cssp or a "
-                            f"name), found {ast.describe(expr)}", expr.span)
+                self._error(diag.point_expected(expr.span, param=param.name, found=ast.describe(expr)))
             return n.Const(n.Point("Cssp"), expr.span, "Cssp")
         return value
 
@@ -214,19 +215,19 @@ class Checker:
         """`morph 'ID WEIGHT`."""
         args = expr.args
         if not args or len(args) > 2 or any(a.name is not None for a in args):
-            self._error("E113", "morph takes a morph id and a weight", expr.span, hint="write: morph 'AU12 .6")
+            self._error(diag.morph_arguments(expr.span))
             return n.Const(None, expr.span, "morph")
         id_expr = args[0].value
         weight_expr = args[1].value if len(args) == 2 else None
         weight = n.Const(1.0, expr.span, "1") if weight_expr is None else self.node(weight_expr, scope)
         if weight_expr is not None and not isinstance(weight, n.Param) and not (
                 isinstance(weight, n.Const) and isinstance(weight.value, float)):
-            self._error("E105", f"a morph weight must be a number, found {ast.describe(weight_expr)}", args[1].span)
+            self._error(diag.weight_not_number(args[1].span, found=ast.describe(weight_expr)))
             weight = n.Const(1.0, args[1].span, "1")
         if isinstance(id_expr, ast.Ref):
             return n.MorphNode(None, self.node(id_expr, scope), weight, expr.span)
         if not isinstance(id_expr, ast.Symbol):
-            self._error("E113", f"morph expects a morph id ('AU12), found {ast.describe(id_expr)}", args[0].span)
+            self._error(diag.morph_id_expected(args[0].span, found=ast.describe(id_expr)))
             return n.Const(None, expr.span, "morph")
         written = id_expr.name
         id_node = n.Const(n.Quoted(written, id_expr.span), id_expr.span, "'" + written)
@@ -236,15 +237,14 @@ class Checker:
             if region is not None:
                 return n.MorphNode(None, id_node, weight, expr.span, carried=region)
             close = self.morphset.suggestions(written)
-            self._error("E106", f"unknown morph '{written}", id_expr.span,
-                        hint=("did you mean " + " or ".join("'" + c for c in close) + "?") if close
-                        else "`azeec morphs` lists the morph set")
+            self._error(diag.unknown_morph(
+                id_expr.span, morph=written, hint=("did you mean " + " or ".join("'" + c for c in close) + "?")
+                if close else "`azeec morphs` lists the morph set"))
             return n.Const(None, expr.span, "morph")
         if isinstance(weight, n.Const):
             high = self.morphset.get(canonical).high
             if not -high <= weight.value <= high:
-                self._error("E111", f"weight {weight.value:g} is outside morph {canonical}'s range "
-                            f"[-{high:g}, {high:g}]", args[1].span, hint="a weight is a fraction of the full action unit")
+                self._error(diag.weight_out_of_range(args[1].span, weight=weight.value, canonical=canonical, high=high))
         return n.MorphNode(canonical, id_node, weight, expr.span)
 
     def _cstr(self, expr: ast.Apply, scope):
@@ -254,8 +254,7 @@ class Checker:
             if isinstance(item, (n.MorphNode, n.CstrNode, n.ManualNode, n.Param)):
                 items.append(item)
             elif not (isinstance(item, n.Const) and item.value is None):   # None: already reported
-                self._error("E105", f"cstr holds constraints (morph ...), found {ast.describe(arg.value)}",
-                            arg.span)
+                self._error(diag.cstr_item_not_constraint(arg.span, found=ast.describe(arg.value)))
         node = n.CstrNode(tuple(items), expr.span)
         fixed = fixed_constraints(node.items)
         return replace(node, fixed=fixed) if fixed is not None else node
@@ -268,30 +267,30 @@ class Checker:
             first = args.pop(0)
             duration = self.node(first.value, scope)
             if isinstance(duration, n.Const) and not (isinstance(duration.value, float) and duration.value > 0):
-                self._error("E109", "the duration after key must be a positive number of seconds", first.span)
+                self._error(diag.key_duration(first.span))
                 duration = n.Const(1.0, first.span, "1")
         options: dict[str, tuple] = {}
         constraints = []
         for arg in args:
             if arg.name is not None:
                 if arg.name not in KEY_OPTIONS:
-                    self._error("E109", f"key has no option '{arg.name}", arg.span,
-                                hint=did_you_mean(arg.name, KEY_OPTIONS, quote="'")
-                                or "its options are " + ", ".join("'" + o for o in KEY_OPTIONS))
+                    self._error(diag.unknown_key_option(
+                        arg.span, option=arg.name, hint=did_you_mean(arg.name, KEY_OPTIONS, quote="'")
+                        or "its options are " + ", ".join("'" + o for o in KEY_OPTIONS)))
                     continue
                 if arg.name in options:
-                    self._error("E109", f"key option '{arg.name} is given twice", arg.span)
+                    self._error(diag.key_option_twice(arg.span, option=arg.name))
                     continue
                 options[arg.name] = (arg.name, self._key_option(arg, scope), arg.span)
                 continue
             if isinstance(arg.value, ast.Symbol) and arg.value.name in KEY_OPTIONS:
-                self._error("E109", f"key option '{arg.value.name} needs a value", arg.span)
+                self._error(diag.key_option_without_value(arg.span, option=arg.value.name))
                 continue
             item = self.node(arg.value, scope)
             if isinstance(item, (n.MorphNode, n.CstrNode, n.ManualNode, n.Param)):
                 constraints.append(item)
             elif not (isinstance(item, n.Const) and item.value is None):
-                self._error("E105", f"key holds constraints (cstr ...), found {ast.describe(arg.value)}", arg.span)
+                self._error(diag.key_item_not_constraint(arg.span, found=ast.describe(arg.value)))
         node = n.KeyNode(duration, tuple(options.values()), tuple(constraints), expr.span)
         fixed = fixed_constraints(node.constraints)
         if fixed is not None and isinstance(duration, n.Const) and all(
@@ -305,11 +304,10 @@ class Checker:
         value = self.node(arg.value, scope)
         if not isinstance(value, n.Const):
             return value
-        problem = option_problem(arg.name, value.value, self.lib.motions)
+        problem = option_problem(arg.name, value.value, self.lib.motions,
+                                 value.value.span if isinstance(value.value, n.Quoted) else arg.span)
         if problem is not None:
-            code, message, hint = problem
-            self._error(code, message, value.value.span if isinstance(value.value, n.Quoted) else arg.span,
-                        hint=hint)
+            self._error(problem)
             return n.Const("default" if arg.name == "motion" else None, arg.span)
         return value
 
@@ -322,7 +320,7 @@ class Checker:
             arg = args[i]
             if arg.name is not None:
                 if any(b.label == arg.name for b in blocks):
-                    self._error("E109", f"block {arg.name} is named twice in this sync", arg.span)
+                    self._error(diag.block_named_twice(arg.span, label=arg.name))
                 blocks.append(n.SyncBlock(arg.name, self.node(arg.value, scope), arg.span))
                 i += 1
                 continue
@@ -332,17 +330,16 @@ class Checker:
                 specs = [a.value for a in args[i + 1:i + 1 + count] if a.name is None]
                 i += 1 + len(specs)
                 if not blocks:
-                    self._error("E109", f"'{value.name} must follow a block", arg.span)
+                    self._error(diag.timing_without_block(arg.span, keyword=value.name))
                     continue
                 if len(specs) < count or not all(isinstance(s, ast.Symbol) for s in specs):
-                    self._error("E109", f"'{value.name} needs {count} boundary spec{'s' * (count > 1)} like "
-                                "'SIG:start:-.25", arg.span)
+                    self._error(diag.timing_without_specs(arg.span, keyword=value.name, count=count,
+                                                          plural="s" * (count > 1)))
                     continue
                 edges = ("start", "end") if count == 2 else (value.name,)
                 last = blocks[-1]
                 if any(getattr(last, e) is not None for e in edges):
-                    self._error("E109", f"block {last.label} is timed twice", arg.span,
-                                hint="give each block one 'start/end, 'start or 'end")
+                    self._error(diag.block_timed_twice(arg.span, label=last.label))
                     continue
                 earlier = [b.label for b in blocks[:-1]]
                 bounds = {e: self._boundary(s, earlier) for e, s in zip(edges, specs)}
@@ -350,48 +347,46 @@ class Checker:
                     blocks[-1] = replace(last, **bounds)
                 continue
             if isinstance(value, ast.Symbol):
-                self._error("E109", f"block '{value.name} has no score after it", arg.span)
+                self._error(diag.block_without_score(arg.span, label=value.name))
             else:
-                self._error("E109", f"sync expects a block name ('NAME), found {ast.describe(value)}", arg.span,
-                            hint="write 'LABEL, then the block's score")
+                self._error(diag.block_name_expected(arg.span, found=ast.describe(value)))
                 self.node(value, scope)
             i += 1
         if not blocks and not args:
-            self._error("E109", "sync needs at least one named block", expr.span)
+            self._error(diag.empty_sync(expr.span))
         return n.SyncNode(tuple(blocks), expr.span)
 
     def _boundary(self, spec: ast.Symbol, earlier: list[str]) -> n.Boundary | None:
         """'LABEL:start:offset or 'LABEL:end:offset, offset in seconds."""
         pieces = spec.name.split(":")
         if len(pieces) not in (2, 3) or pieces[1] not in ("start", "end"):
-            self._error("E109", f"malformed boundary spec '{spec.name}", spec.span,
-                        hint="write 'LABEL:start:OFFSET or 'LABEL:end:OFFSET, e.g. 'SIG:start:-.25")
+            self._error(diag.malformed_boundary_spec(spec.span, spec=spec.name))
             return None
         label, edge = pieces[0], pieces[1]
         try:
             offset = float(pieces[2]) if len(pieces) == 3 and pieces[2] else 0.0
         except ValueError:
-            self._error("E109", f"the offset in '{spec.name} is not a number", spec.span)
+            self._error(diag.boundary_offset_not_number(spec.span, spec=spec.name))
             return None
         if label not in earlier:
-            self._error("E109", f"boundary spec '{spec.name} refers to {label}, which is not an earlier "
-                        "block of this sync", spec.span, hint=did_you_mean(label, earlier))
+            self._error(diag.boundary_not_earlier(spec.span, spec=spec.name, label=label,
+                                                  hint=did_you_mean(label, earlier)))
             return None
         return n.Boundary(label, edge, offset, spec.span)
 
     def _nothing(self, expr: ast.Apply, scope):
         if expr.args:
-            self._error("E104", "nothing takes no arguments", expr.args[0].span)
+            self._error(diag.nothing_with_arguments(expr.args[0].span))
         return n.Nothing(expr.span)
 
     def _hold(self, expr: ast.Apply, scope):
         """`hold D`: D seconds in which nothing moves."""
         if len(expr.args) != 1 or expr.args[0].name is not None:
-            self._error("E109", "hold takes one duration in seconds", expr.span, hint="write: hold .1")
+            self._error(diag.hold_arguments(expr.span))
             return n.HoldNode(n.Const(0.0, expr.span), expr.span)
         duration = self.node(expr.args[0].value, scope)
         if isinstance(duration, n.Const) and not (isinstance(duration.value, float) and duration.value > 0):
-            self._error("E109", "the duration after hold must be a positive number of seconds", expr.args[0].span)
+            self._error(diag.hold_duration(expr.args[0].span))
         return n.HoldNode(duration, expr.span)
 
     def _series(self, expr: ast.Apply, scope):
@@ -399,16 +394,15 @@ class Checker:
         positional = [a for a in expr.args if a.name is None]
         named = {a.name: a for a in expr.args if a.name is not None}
         if len(positional) != 1 or set(named) - {"gap"}:
-            self._error("E109", "series takes the items (a variadic parameter) and 'gap SECONDS", expr.span,
-                        hint="write: series ^item 'gap .15")
+            self._error(diag.series_arguments(expr.span))
             return n.Nothing(expr.span)
         gap = self.node(named["gap"].value, scope) if "gap" in named else n.Const(0.0, expr.span, "0")
         if isinstance(gap, n.Const) and not (isinstance(gap.value, float) and gap.value >= 0):
-            self._error("E109", "'gap takes a number of seconds, 0 or more", named["gap"].span)
+            self._error(diag.series_gap(named["gap"].span))
         return n.SeriesNode(self.node(positional[0].value, scope), gap, expr.span)
 
     def _azop(self, expr: ast.Apply, scope):
-        self._error("E115", "azop defines a rule and may only open a definition in a template file", expr.span)
+        self._error(diag.azop_in_utterance(expr.span))
         return n.Const(None, expr.span, "azop")
 
 
@@ -430,19 +424,19 @@ def _written(expr: ast.Expr) -> str:
     return ast.describe(expr)
 
 
-def option_problem(name: str, value, motions) -> tuple[str, str, str | None] | None:
-    """What is wrong with a key option's value: (code, message, hint), or None."""
+def option_problem(name: str, value, motions, at: Span) -> Diagnostic | None:
+    """What is wrong with a key option's value, or None."""
     if name == "motion":
         if not isinstance(value, n.Quoted):
-            return "E109", "'motion takes a motion template name ('bell)", None
+            return diag.motion_not_name(at)
         if value.name not in motions:
-            return "E114", f"unknown motion template '{value.name}", did_you_mean(value.name, motions, quote="'")
+            return diag.unknown_motion(at, name=value.name, hint=did_you_mean(value.name, motions, quote="'"))
         return None
     if not isinstance(value, float) or not 0 <= value <= MAX_DURATION or (name == "depth" and value > 1) \
             or (name == "period" and value < MIN_PERIOD):
         what = {"depth": "a fraction in [0, 1]", "period": f"a number of seconds, at least {MIN_PERIOD:g}"
                 }.get(name, "a number of seconds") + ("" if name == "depth" else f", at most {MAX_DURATION:g}")
-        return "E109", f"'{name} takes {what}", None
+        return diag.bad_key_option(at, name=name, what=what)
     return None
 
 

@@ -14,7 +14,8 @@ from pathlib import Path
 from azeec.data import vocab
 from azeec.language import syntax as ast
 from azeec.data.checker import DEFAULT_SIGN_DURATION, POINT_PARAMETERS, Checker
-from azeec.base.diagnostics import CompileError, Diagnostic, Span, did_you_mean, error, fold, warning
+from azeec.base.diagnostics import CompileError, Diagnostic, Message, Span, did_you_mean, fold
+from azeec.base.diagnostics import codes as diag
 from azeec.data.nodes import Call, Param, Rule, RuleParam, SPACE_POINTS
 from azeec.language.parse import parse_definitions
 from azeec.language.syntax import NATIVE_OPERATORS
@@ -143,7 +144,7 @@ def _add_rules(lib: Library, text: str, file: str) -> list[str]:
             problems += exc.diagnostics
             continue
         if rule.name in NATIVE_OPERATORS:
-            problems.append(error("E402", f"{rule.name} is a native operator and cannot be redefined", rule.span))
+            problems.append(diag.native_redefined(rule.span, rule=rule.name))
             continue
         lib.rules[rule.name] = rule
         added.append(rule.name)
@@ -156,31 +157,28 @@ def _rule(definition: ast.Definition, group: str) -> Rule:
     """`azop 'p1 'nodefault 'p2 <default> 'p3 'variadic ... <body>`: named pairs, then the body."""
     items = list(definition.body.args)
     if not items:
-        raise CompileError(error("E402", f"the definition of {definition.name} has no body", definition.body.span))
+        raise CompileError(diag.definition_without_body(definition.body.span, definition=definition.name))
     *head, body = items
     params: list[RuleParam] = []
     for arg in head:
         if arg.name is None:
             if isinstance(arg.value, ast.Symbol):
-                raise CompileError(error("E402", f"parameter '{arg.value.name} needs 'nodefault, 'variadic or a "
-                                         "default value", arg.span))
-            raise CompileError(error("E402", f"expected a parameter name ('name) in azop, found "
-                                     f"{ast.describe(arg.value)}", arg.span))
+                raise CompileError(diag.parameter_without_default(arg.span, param=arg.value.name))
+            raise CompileError(diag.parameter_name_expected(arg.span, found=ast.describe(arg.value)))
         marker = arg.value.name if isinstance(arg.value, ast.Symbol) else None
         if marker == "variadic" and any(p.variadic for p in params):
-            raise CompileError(error("E402", f"{definition.name} has two variadic parameters", arg.span))
+            raise CompileError(diag.two_variadic_parameters(arg.span, definition=definition.name))
         default = None if marker in ("nodefault", "variadic") else arg.value
         point = arg.name in POINT_PARAMETERS or (isinstance(default, ast.Ref) and default.name in SPACE_POINTS)
         params.append(RuleParam(arg.name, default, marker == "variadic", point))
     if body.name is not None:
-        raise CompileError(error("E402", "the last item of azop must be the body", body.span))
+        raise CompileError(diag.azop_body_not_last(body.span))
     names = [p.name for p in params]
     if len(set(names)) != len(names):
-        raise CompileError(error("E402", f"{definition.name} declares a parameter twice", definition.span))
+        raise CompileError(diag.parameter_twice(definition.span, definition=definition.name))
     variadic = [i for i, p in enumerate(params) if p.variadic]
     if variadic and variadic[0] != len(params) - 1:
-        raise CompileError(error("E402", f"the variadic parameter of {definition.name} must come last",
-                                 definition.span))
+        raise CompileError(diag.variadic_not_last(definition.span, definition=definition.name))
     return Rule(definition.name, tuple(params), None, definition.doc, definition.span, group,
                 definition=definition)
 
@@ -215,7 +213,7 @@ def _alias_of(rule: Rule, lib: Library) -> str | None:
     return None
 
 
-def _toml(text: str, file: str, code: str = "E403") -> dict:
+def _toml(text: str, file: str, malformed: Message = diag.malformed_lexicon_toml) -> dict:
     import tomllib   # the shipped templates come parsed, from the cache
 
     try:
@@ -227,7 +225,7 @@ def _toml(text: str, file: str, code: str = "E403") -> dict:
             import re
             found = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
             line, col = (int(found[1]), int(found[2])) if found else (1, 1)
-        raise CompileError(error(code, f"malformed TOML: {str(exc).split(' (at')[0]}", Span(file, line, col))) from None
+        raise CompileError(malformed(Span(file, line, col), why=str(exc).split(' (at')[0])) from None
 
 
 def key_span(text: str, file: str, key: str, table: str | None = None) -> Span:
@@ -249,12 +247,12 @@ def key_span(text: str, file: str, key: str, table: str | None = None) -> Span:
     return Span(file, 1, 1)
 
 
-def unknown_keys(doc: dict, allowed, text: str, file: str, code: str, what: str,
+def unknown_keys(doc: dict, allowed, text: str, file: str, unknown: Message, what: str,
                  table: str | None = None) -> list[Diagnostic]:
     """An error for each key of `doc` (the top of a TOML file, or one of its tables) that
     azeec would otherwise ignore: a misspelt key must not pass in silence."""
-    return [error(code, f"unknown key {key!r} in {what}", key_span(text, file, key, table),
-                  hint=did_you_mean(key, allowed) or "expected " + ", ".join(sorted(allowed)))
+    return [unknown(key_span(text, file, key, table), key=key, what=what,
+                    suggestion=did_you_mean(key, allowed) or "expected " + ", ".join(sorted(allowed)))
             for key in doc if key not in allowed]
 
 
@@ -265,16 +263,15 @@ def _add_signs(lib: Library, text: str, file: str) -> None:
     that fold together are reported (W104)."""
     lib.sources[file] = text
     doc = _toml(text, file)
-    problems = unknown_keys(doc, ("signs", "atoms"), text, file, "E403",
+    problems = unknown_keys(doc, ("signs", "atoms"), text, file, diag.unknown_lexicon_key,
                             "a lexicon (its tables are [signs] and [atoms])")
     if "signs" not in doc and "atoms" not in doc:
-        problems.append(error("E403", "the lexicon has no [signs] table, so it adds no sign", Span(file, 1, 1),
-                              hint="start the entries with a line [signs], then write gloss = seconds"))
+        problems.append(diag.lexicon_without_signs(Span(file, 1, 1)))
     if problems:
         raise CompileError(problems)
     signs = doc.get("signs", {})
     if not isinstance(signs, dict):
-        raise CompileError(error("E403", "the lexicon needs a [signs] table", key_span(text, file, "signs")))
+        raise CompileError(diag.signs_not_a_table(key_span(text, file, "signs")))
     lines = text.splitlines()
     problems: list[Diagnostic] = []
     mine: dict[str, str] = {}
@@ -286,15 +283,12 @@ def _add_signs(lib: Library, text: str, file: str) -> None:
         if isinstance(entry, bool) or not isinstance(entry, (int, float)) or not 0 < entry <= 60:
             line = _line_of(lines, gloss)
             column = len(lines[line - 1]) - len(lines[line - 1].lstrip()) + 1 if lines else 1
-            problems.append(error("E403", f"sign {gloss!r} needs a duration in seconds between 0 and 60",
-                                  Span(file, line, column), hint=f"write {gloss} = 0.8"))
+            problems.append(diag.bad_sign_duration(Span(file, line, column), gloss=gloss))
             continue
         key = fold(gloss)
         if key in mine:
-            lib.diagnostics.append(warning(
-                "W104", f"the glosses {mine[key]} and {gloss} are the same once case and accents are folded "
-                f"({key}): a lookup of any other spelling finds {gloss}", Span(file, _line_of(lines, gloss), 1),
-                hint="give one of them another gloss, or keep one entry"))
+            lib.diagnostics.append(diag.glosses_fold_together(Span(file, _line_of(lines, gloss), 1),
+                                                              mine=mine[key], gloss=gloss, key=key))
         mine[key] = gloss
         earlier = lib.folded.get(key)
         if earlier is not None and earlier != gloss:
@@ -303,13 +297,12 @@ def _add_signs(lib: Library, text: str, file: str) -> None:
         lib.folded[key] = gloss
     atoms = doc.get("atoms", {})
     if not isinstance(atoms, dict) or not all(isinstance(v, str) for v in atoms.values()):
-        problems.append(error("E403", "[atoms] maps dotted atoms to glosses, e.g. \"nb-5\" = \"five\"",
-                              Span(file, _line_of(lines, "[atoms]"), 1)))
+        problems.append(diag.atoms_not_a_table(Span(file, _line_of(lines, "[atoms]"), 1)))
     else:
         for atom, gloss in atoms.items():
             if lib.sign(gloss) is None:
-                problems.append(error("E403", f"atom .{atom} stands for {gloss}, which is not a sign of the lexicon",
-                                      Span(file, _line_of(lines, f'"{atom}"'), 1)))
+                problems.append(diag.atom_of_unknown_sign(Span(file, _line_of(lines, f'"{atom}"'), 1), atom=atom,
+                                                           gloss=gloss))
             lib.atoms[atom] = gloss
     if problems:
         raise CompileError(problems)
@@ -331,7 +324,8 @@ def _add_motions(lib: Library, text: str, file: str) -> None:
     for name, template in doc.get("motion", {}).items():
         problem = vocab.check_template(name, template) if isinstance(template, dict) else f"motion.{name} must be a table"
         if problem:
-            raise CompileError(error("E405", problem, Span(file, _line_of(lines, f"[motion.{name}]"), 1)))
+            raise CompileError(diag.bad_motion_template(Span(file, _line_of(lines, f"[motion.{name}]"), 1),
+                                                        problem=problem))
         lib.motions[name] = dict(template)
 
 
@@ -339,29 +333,30 @@ def set_combine(lib: Library, text: str, file: str) -> None:
     """The combination policies (templates/combine.toml, or --combine FILE)."""
 
     lib.sources[file] = text
-    doc = _toml(text, file, "E404")
+    doc = _toml(text, file, diag.malformed_combine_toml)
     lines = text.splitlines()
-    problems = unknown_keys(doc, ("default", "group", "priority"), text, file, "E404", "a combination file")
+    problems = unknown_keys(doc, ("default", "group", "priority"), text, file, diag.unknown_combine_key,
+                            "a combination file")
     policies = {"default": doc.get("default", "sum")}
     groups = doc.get("group", {})
     if not isinstance(groups, dict):
-        raise CompileError(error("E404", "[group.NAME] tables expected", Span(file, 1, 1)))
+        raise CompileError(diag.groups_not_tables(Span(file, 1, 1)))
     for name, group in groups.items():
         if isinstance(group, dict):
-            problems += unknown_keys(group, ("policy", "morphs"), text, file, "E404", f"[group.{name}]",
+            problems += unknown_keys(group, ("policy", "morphs"), text, file, diag.unknown_combine_key, f"[group.{name}]",
                                      f"group.{name}")
     if problems:
         raise CompileError(problems)
     for name, group in groups.items():
         where = Span(file, _line_of(lines, f"[group.{name}]"), 1)
         if not isinstance(group, dict) or not isinstance(group.get("morphs"), list):
-            raise CompileError(error("E404", f"group {name} needs a list of morphs", where))
+            raise CompileError(diag.group_without_morphs(where, name=name))
         policies[f"group:{name}"] = group.get("policy", "sum")
     for key, policy in policies.items():
         if policy not in vocab.POLICIES:
-            raise CompileError(error("E404", f"unknown combination policy {policy!r} for {key.replace('group:', '')}",
-                                     Span(file, _line_of(lines, "default") if key == "default" else 1, 1),
-                                     hint=f"expected one of {', '.join(vocab.POLICIES)}"))
+            raise CompileError(diag.unknown_combination_policy(
+                Span(file, _line_of(lines, "default") if key == "default" else 1, 1),
+                policy=policy, group=key.replace("group:", ""), policies=", ".join(vocab.POLICIES)))
     from azeec.data.morphset import load_morphset
 
     morphset = load_morphset()
@@ -372,23 +367,21 @@ def set_combine(lib: Library, text: str, file: str) -> None:
             morph = morphset.canonical(written) if isinstance(written, str) else None
             if morph is None:
                 close = morphset.suggestions(written) if isinstance(written, str) else []
-                raise CompileError(error("E404", f"group {name} lists {written!r}, which is not a morph", where,
-                                         hint=("did you mean " + " or ".join(close) + "?") if close
+                raise CompileError(diag.group_unknown_morph(where, name=name, written=written,
+                                                              hint=("did you mean " + " or ".join(close) + "?") if close
                                          else "`azeec morphs` lists the morph ids"))
             if morph in by_morph:
-                raise CompileError(error("E404", f"morph {morph} is in two groups ({by_morph[morph]}, {name})",
-                                         where))
+                raise CompileError(diag.morph_two_groups(where, morph=morph, group=by_morph[morph], group2=name))
             by_morph[morph] = name
     priority = doc.get("priority", {})
     if not isinstance(priority, dict) or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in priority.values()):
-        raise CompileError(error("E404", "[priority] maps rule names to finite numbers",
-                                 Span(file, _line_of(lines, "[priority]"), 1)))
+        raise CompileError(diag.bad_priority_table(Span(file, _line_of(lines, "[priority]"), 1)))
     for rule in priority:
         if rule not in lib.rules:
-            raise CompileError(error("E404", f"[priority] names {rule}, which is not a rule",
-                                     Span(file, _line_of(lines, rule), 1),
-                                     hint=did_you_mean(rule, lib.rules) or "`azeec rules` lists the rules"))
+            raise CompileError(diag.priority_unknown_rule(Span(file, _line_of(lines, rule), 1), rule=rule,
+                                                             hint=did_you_mean(rule, lib.rules)
+                                                             or "`azeec rules` lists the rules"))
     lib.combine = {"default": policies["default"],
                    "morphs": {m: policies[f"group:{g}"] for m, g in by_morph.items()},
                    "groups": by_morph, "priority": {k: float(v) for k, v in priority.items()}}
@@ -441,9 +434,7 @@ def check_cycles(lib: Library) -> None:
                 continue
             if state.get(child) == 1:
                 cycle = path[path.index(child):] + [child]
-                problems.append(error("E107", "these rules expand into each other forever: " + " -> ".join(cycle),
-                                      lib.rules[child].span,
-                                      hint="a rule cannot use itself, directly or through other rules"))
+                problems.append(diag.rule_cycle(lib.rules[child].span, cycle=" -> ".join(cycle)))
             elif not state.get(child):
                 state[child] = 1
                 stack.append((child, iter(graph[child])))

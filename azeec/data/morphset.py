@@ -7,7 +7,8 @@ import itertools
 import re
 from dataclasses import dataclass, field
 
-from azeec.base.diagnostics import CompileError, Span, error, nearest
+from azeec.base.diagnostics import CompileError, Span, nearest
+from azeec.base.diagnostics import codes as diag
 from azeec.base.resources import data
 
 
@@ -93,7 +94,7 @@ def parse_morphset(text: str, file: str) -> MorphSet:
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise CompileError(error("E401", f"malformed morph set: {exc}", Span(file, 1, 1))) from None
+        raise CompileError(diag.malformed_morph_set(Span(file, 1, 1), exc=exc)) from None
     morphs = []
     for entry in doc.get("morph", []):
         try:
@@ -102,21 +103,19 @@ def parse_morphset(text: str, file: str) -> MorphSet:
                                 entry.get("au"), entry.get("alt_of"), entry.get("antagonist"),
                                 float(low), float(high)))
         except (KeyError, TypeError, ValueError) as exc:
-            raise CompileError(error("E401", f"malformed morph entry {entry!r}: {exc}", Span(file, 1, 1))) from None
+            raise CompileError(diag.malformed_morph_entry(Span(file, 1, 1), entry=entry, exc=exc)) from None
     ids = [m.id for m in morphs]
     if len(set(ids)) != len(ids):
-        raise CompileError(error("E401", "a morph id is listed twice", Span(file, 1, 1)))
+        raise CompileError(diag.morph_id_twice(Span(file, 1, 1)))
     for m in morphs:
         if m.antagonist and m.antagonist not in ids:
-            raise CompileError(error("E401", f"morph {m.id}'s antagonist {m.antagonist} is not in the set",
-                                     Span(file, 1, 1)))
+            raise CompileError(diag.unknown_antagonist(Span(file, 1, 1), morph=m.id, antagonist=m.antagonist))
     carried: dict[str, str] = {}
     for region, patterns in doc.get("carried", {}).items():
         for pattern in patterns:
             for name in expand(pattern):
                 if name in ids:
-                    raise CompileError(error("E401", f"carried morph {name} is also a morph of the set",
-                                             Span(file, 1, 1)))
+                    raise CompileError(diag.carried_and_animated(Span(file, 1, 1), name=name))
                 carried[name] = region
     return MorphSet(doc.get("name", file), doc.get("title", ""), tuple(morphs), dict(doc.get("aliases", {})),
                     carried)
@@ -136,13 +135,13 @@ def parse_correctives(text: str, file: str, morphset: MorphSet) -> tuple[Correct
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise CompileError(error("E401", f"malformed correctives: {exc}", Span(file, 1, 1))) from None
+        raise CompileError(diag.malformed_correctives(Span(file, 1, 1), exc=exc)) from None
     out = []
     for name, entry in doc.get("corrective", {}).items():
         aus = tuple(entry.get("aus", ()))
         unknown = [a for a in aus if a not in morphset._by_id]
         if len(aus) < 2 or unknown or name in morphset._by_id:
-            raise CompileError(error("E401", f"corrective {name!r} needs two or more morphs of the set"
-                                     + (f" (unknown: {', '.join(unknown)})" if unknown else ""), Span(file, 1, 1)))
+            raise CompileError(diag.corrective_needs_morphs(
+                Span(file, 1, 1), name=name, unknown=f" (unknown: {', '.join(unknown)})" if unknown else ""))
         out.append(Corrective(name, aus))
     return tuple(out)

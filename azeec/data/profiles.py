@@ -29,7 +29,8 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from azeec.base.diagnostics import CompileError, error
+from azeec.base.diagnostics import CompileError
+from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_GAIN
 from azeec.data.morphset import MorphSet, load_morphset
 from azeec.base.resources import data
@@ -103,8 +104,8 @@ def builtin_names() -> list[str]:
 
 def load_profile(name: str, morphset: MorphSet | None = None) -> Profile:
     if name not in builtin_names():
-        raise CompileError(error("E310", f"unknown profile {name!r}",
-                                 hint="profiles: " + ", ".join(builtin_names()) + "; or --profile-file FILE"))
+        raise CompileError(diag.unknown_profile(name=name,
+                                                hint="profiles: " + ", ".join(builtin_names()) + "; or --profile-file FILE"))
     text = data("morphsets").joinpath("profiles").joinpath(f"{name}.toml").read_text("utf-8")
     return parse_profile(text, f"morphsets/profiles/{name}.toml", morphset)
 
@@ -115,7 +116,8 @@ def load_profile_file(path: Path, morphset: MorphSet | None = None) -> Profile:
         text = read_text(path, "profile file", MAX_PROFILE_BYTES)
     except CompileError as exc:
         d = exc.diagnostics[0]
-        raise CompileError(error("E311" if d.code in ("E301", "E302") else d.code, d.message, hint=d.hint)) from None
+        raise CompileError(diag.profile_unreadable(message=d.message, hint=d.hint) if d.code in ("E301", "E302")
+                           else replace(d, span=None)) from None
     return parse_profile(text, str(path), morphset, user=True)
 
 
@@ -152,18 +154,16 @@ def parse_profile(text: str, source: str, morphset: MorphSet | None = None, user
     morphset = morphset or load_morphset()
 
     def bad(message: str):
-        return CompileError(error("E312", f"{source}: {message}",
-                                  hint="see docs/avatars.md for the profile format"))
+        return CompileError(diag.profile_problem(source=source, message=message))
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise bad(f"not valid TOML: {exc}") from None
     if user:
         from azeec.data.library import unknown_keys
-        problems = unknown_keys(doc, PROFILE_KEYS, text, source, "E312", "a profile")
+        problems = unknown_keys(doc, PROFILE_KEYS, text, source, diag.unknown_profile_key, "a profile")
         if problems:
-            raise CompileError([replace(d, hint=f"{d.hint}; see docs/avatars.md for the profile format")
-                                for d in problems])
+            raise CompileError(problems)
     _check_types(doc, bad)
     base = None
     if doc.get("extends"):
@@ -434,7 +434,7 @@ def _plan(avatar, profile: str | None, profile_file: Path | None, morphset: Morp
         chosen = [p for p in candidates if p.name == profile]
         if not chosen:
             names = sorted(p.name for p in candidates)
-            raise CompileError(error("E310", f"unknown profile {profile!r}", hint="profiles: " + ", ".join(names)))
+            raise CompileError(diag.unknown_profile(name=profile, hint="profiles: " + ", ".join(names)))
         forced = chosen[0]
     binds = getattr(avatar, "expressions", {}) or {}
     nodes = []

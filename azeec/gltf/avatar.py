@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import unquote
 
-from azeec.base.diagnostics import CompileError, error
+from azeec.base.diagnostics import CompileError
+from azeec.base.diagnostics import codes as diag
 from azeec.base.resources import data
 
 BUILTIN = "makehuman-bust.glb"
@@ -76,7 +77,7 @@ def load_avatar(path: Path | None = None) -> Avatar:
             try:   # the folder, opened once: every buffer and image is opened from it, links refused
                 folder = os.open(Path(path).resolve().parent, os.O_RDONLY | os.O_DIRECTORY)
             except OSError as exc:
-                raise CompileError(error("E301", f"cannot open the folder of avatar {path}: {exc.strerror}")) from None
+                raise CompileError(diag.avatar_folder_unreadable(path=path, strerror=exc.strerror)) from None
         gltf, blob = gather_buffers(gltf, chunk, folder, source, MAX_AVATAR_BYTES - len(raw))
     finally:
         if folder is not None:
@@ -93,7 +94,7 @@ def _names_files(gltf: dict) -> bool:
 def parse_container(raw: bytes, source: str) -> tuple[dict, bytes | None]:
     """The JSON and the BIN chunk of a .glb, or the JSON of a .gltf (no chunk)."""
     def bad(why: str):
-        return CompileError(error("E501", f"{source} is not a readable glTF file: {why}"))
+        return CompileError(diag.not_gltf(source=source, why=why))
     if raw[:4] == GLB_MAGIC:
         if len(raw) < 20:
             raise bad("truncated GLB header")
@@ -155,7 +156,7 @@ def read_uri(uri: str, folder: int | None, source: str, what: str, budget: int) 
         try:
             payload = base64.b64decode(body, validate=False) if ";base64" in head else unquote(body).encode("latin-1")
         except (ValueError, UnicodeEncodeError) as exc:
-            raise CompileError(error("E502", f"{source}: {what} has a malformed data URI ({exc})")) from None
+            raise CompileError(diag.malformed_data_uri(source=source, what=what, exc=exc)) from None
         return payload, mime
     path = posixpath.normpath(unquote(uri))
     refuse = None
@@ -166,8 +167,7 @@ def read_uri(uri: str, folder: int | None, source: str, what: str, budget: int) 
     elif path == ".." or path.startswith("../") or path == ".":
         refuse = "it points outside the avatar's folder"
     if refuse:
-        raise CompileError(error("E502", f"{source}: refusing {what} URI {uri!r}: {refuse}",
-                                 hint="keep buffers and images next to the .gltf, or pack it as a .glb"))
+        raise CompileError(diag.refusing_uri(source=source, what=what, uri=uri, refuse=refuse))
     *dirs, name = path.split("/")
     here = folder
     try:
@@ -177,7 +177,7 @@ def read_uri(uri: str, folder: int | None, source: str, what: str, budget: int) 
             except OSError as exc:
                 why = "a folder on its path is a symbolic link (not followed)" if exc.errno in (40, 20) \
                     else exc.strerror
-                raise CompileError(error("E502", f"{source}: cannot read {what} {uri!r}: {why}")) from None
+                raise CompileError(diag.cannot_read_uri(source=source, what=what, uri=uri, why=why)) from None
             if here != folder:
                 os.close(here)
             here = step
@@ -185,9 +185,9 @@ def read_uri(uri: str, folder: int | None, source: str, what: str, budget: int) 
             payload = read_input(name, budget, what, dir_fd=here)
         except CompileError as exc:
             d = exc.diagnostics[0]
-            raise CompileError(error("E008" if d.code == "E008" else "E502", f"{source}: {d.message}",
-                                     hint=f"an avatar with its buffers and images is at most "
-                                     f"{MAX_AVATAR_BYTES // 2 ** 20} MB" if d.code == "E008" else None)) from None
+            raise CompileError(diag.avatar_part_too_large(source=source, message=d.message,
+                                                          limit=MAX_AVATAR_BYTES // 2 ** 20) if d.code == "E008"
+                               else diag.avatar_part_unreadable(source=source, message=d.message)) from None
     finally:
         if here != folder:
             os.close(here)
@@ -203,7 +203,7 @@ def gather_buffers(gltf: dict, chunk: bytes | None, folder: int | None, source: 
             and not any("uri" in im for im in gltf.get("images") or []):
         blob = chunk or b""
         if buffers and len(blob) < buffers[0].get("byteLength", 0):
-            raise CompileError(error("E501", f"{source}: the binary chunk is shorter than buffer 0"))
+            raise CompileError(diag.bin_chunk_too_short(source=source))
         return gltf, blob
     blob = bytearray()
     bases = []
@@ -214,18 +214,18 @@ def gather_buffers(gltf: dict, chunk: bytes | None, folder: int | None, source: 
         elif i == 0 and chunk is not None:
             payload = chunk
         else:
-            raise CompileError(error("E501", f"{source}: buffer {i} has no uri and no GLB chunk"))
+            raise CompileError(diag.buffer_without_data(source=source, buffer=i))
         need = int(buf.get("byteLength", len(payload)))
         if len(payload) < need:
-            raise CompileError(error("E501", f"{source}: buffer {i} holds {len(payload)} bytes, "
-                                             f"byteLength says {need}"))
+            raise CompileError(diag.buffer_shorter_than_declared(source=source, buffer=i, size=len(payload),
+                                                                  need=need))
         blob.extend(b"\x00" * (-len(blob) % ALIGN))
         bases.append(len(blob))
         blob.extend(payload[:need])
     for view in gltf.get("bufferViews") or []:
         b = int(view.get("buffer", 0))
         if not 0 <= b < len(bases):
-            raise CompileError(error("E501", f"{source}: a bufferView names buffer {b}, which does not exist"))
+            raise CompileError(diag.view_of_missing_buffer(source=source, buffer=b))
         view["byteOffset"] = int(view.get("byteOffset", 0)) + bases[b]
         view["buffer"] = 0
     views = gltf.setdefault("bufferViews", [])
@@ -236,7 +236,7 @@ def gather_buffers(gltf: dict, chunk: bytes | None, folder: int | None, source: 
         budget -= len(payload)
         mime = image.get("mimeType") or _sniff(payload) or mime
         if mime is None:
-            raise CompileError(error("E501", f"{source}: image {i} ({image['uri']!r}) has no known type"))
+            raise CompileError(diag.image_type_unknown(source=source, index=i, uri=image['uri']))
         blob.extend(b"\x00" * (-len(blob) % ALIGN))
         views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(payload)})
         blob.extend(payload)

@@ -4,7 +4,8 @@ from __future__ import annotations
 import json
 import sys
 
-from azeec.base.diagnostics import CompileError, render, shown
+from azeec.base.diagnostics import CompileError
+from azeec.base.diagnostics.render import as_json, render, shown
 from azeec.data.profiles import APPROX, EXACT, MISSING, describe, plan
 
 
@@ -39,7 +40,7 @@ def run(args) -> int:
         rig = find_rig(avatar.gltf, args.profile_file)
     except CompileError as exc:
         for d in exc.diagnostics:
-            print(render(d), file=sys.stderr)
+            print(as_json(d) if args.diagnostics == "json" else render(d), file=sys.stderr)
         return 1
     data = report(avatar, the_plan, rig)
     if args.json:

@@ -18,7 +18,8 @@ import numpy as np
 
 from azeec import __version__
 from azeec.gltf.avatar import Avatar, MorphTarget
-from azeec.base.diagnostics import CompileError, Diagnostic, error, warning
+from azeec.base.diagnostics import CompileError, Diagnostic
+from azeec.base.diagnostics import codes as diag
 from azeec.pipeline.keys import Keyframes
 
 GENERATOR = f"azeec {__version__}"
@@ -53,18 +54,14 @@ def bind(avatar: Avatar, keyframes: Keyframes, profile: str | None = None, profi
     used = ", ".join(plan.profile_names()) or "none"
     diagnostics: list[Diagnostic] = []
     if not any(n.profile is not None and n.score for n in plan.nodes) and morphs:
-        diagnostics.append(warning(
-            "W303", f"no morph target of {avatar.source} matches a profile; nothing will move",
-            hint="run `azeec avatar-check` on the avatar; name your targets in a --profile-file"))
+        diagnostics.append(diag.no_target_matches(source=avatar.source))
         return bindings, diagnostics
     for m in morphs:
         if m not in plan.coverage or plan.coverage[m].quality != MISSING:
             continue        # a corrective the avatar lacks leaves the plain sum, as on any face
         rules = uses(m) if uses is not None else []
         by = f"; used by {', '.join(rules[:5])}{' and more' if len(rules) > 5 else ''}" if rules else ""
-        diagnostics.append(warning("W301", f"{avatar.source} has no morph target for {m} (profile {used}){by}; "
-                                   "it will not move",
-                                   hint="map it in a --profile-file (see docs/avatars.md)"))
+        diagnostics.append(diag.no_target(source=avatar.source, morph=m, profile=used, rules=by))
     return bindings, diagnostics
 
 
@@ -123,10 +120,10 @@ def overflow_warnings(avatar: Avatar, keyframes: Keyframes, bindings: list[Bindi
             peak = int(np.argmax(values[local]))
             if values[local, peak] > 1.0 + 1e-6:
                 morphs = sorted({keyframes.morphs[j] for j, i, _ in b.columns if i == index})
-                found.append(warning(
-                    "W302", f"target {b.target.names[index]} of node {b.target.node} reaches "
-                    f"{values[local, peak]:.2f} at {float(keyframes.times[peak]):.2f} s ({' + '.join(morphs)}); "
-                    "viewers do not clamp morph weights", hint="lower a weight or a gain in the profile"))
+                found.append(diag.target_weight_passes_one(target=b.target.names[index], node=b.target.node,
+                                                           weight=values[local, peak],
+                                                           at=float(keyframes.times[peak]),
+                                                           rules=' + '.join(morphs)))
     return found
 
 
@@ -240,8 +237,8 @@ def _finite(values: np.ndarray, what: str) -> np.ndarray:
     """The float32 numbers bound for the file, all finite: a NaN or an infinity would
     make an invalid glTF (E118; the inputs' own checks should always come first)."""
     if values.size and not np.isfinite(values).all():
-        raise CompileError(error("E118", f"{what} in the animation is not a finite number; no file is written",
-                                 notes=("this is a gap in azeec's input checks: please report the input",)))
+        raise CompileError(diag.not_finite(what=what,
+                                           notes=("this is a gap in azeec's input checks: please report the input",)))
     return values
 
 

@@ -18,7 +18,8 @@ import struct
 from pathlib import PurePosixPath
 from urllib.parse import unquote
 
-from azeec.base.diagnostics import CompileError, Diagnostic, error
+from azeec.base.diagnostics import CompileError, Diagnostic
+from azeec.base.diagnostics import codes as diag
 
 GLB_MAGIC, JSON_CHUNK, BIN_CHUNK = b"glTF", 0x4E4F534A, 0x004E4942
 COMPONENT_BYTES = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
@@ -64,8 +65,7 @@ def check_uris(gltf: dict, source: str) -> list[Diagnostic]:
                 why = uri_problem(item["uri"])
                 if why:
                     shown = repr(item["uri"]) if isinstance(item["uri"], str) and len(item["uri"]) < 120 else "..."
-                    found.append(error("E502", f"{source}: refusing {kind[:-1]} {i} URI {shown}: {why}",
-                                       hint="keep buffers and images next to the .gltf, or pack it as a .glb"))
+                    found.append(diag.refusing_uri_at(source=source, kind=kind[:-1], index=i, uri=shown, why=why))
     return found
 
 
@@ -75,8 +75,7 @@ def check_container(raw: bytes, source: str) -> list[Diagnostic]:
         return []
 
     def bad(why: str) -> list[Diagnostic]:
-        return [error("E503", f"{source}: malformed GLB: {why}",
-                      hint="re-export the avatar; lengths written in a .glb must match the file")]
+        return [diag.malformed_glb(source=source, why=why)]
     if len(raw) < 12:
         return bad(f"the file has {len(raw)} bytes, a GLB header needs 12")
     _, version, length = struct.unpack_from("<4sII", raw, 0)
@@ -108,7 +107,7 @@ def check_ranges(gltf: dict, buffer_sizes: list[int], source: str) -> list[Diagn
     found: list[Diagnostic] = []
 
     def bad(message: str) -> None:
-        found.append(error("E504", f"{source}: {message}"))
+        found.append(diag.gltf_range_problem(source=source, message=message))
 
     buffers = gltf.get("buffers") if isinstance(gltf.get("buffers"), list) else []
     for i, buf in enumerate(buffers):
@@ -186,7 +185,7 @@ def check_ranges(gltf: dict, buffer_sizes: list[int], source: str) -> list[Diagn
                     span_ok(f"accessor {i}'s sparse values", val.get("bufferView"), val.get("byteOffset"), n,
                             csize * comps)
         if len(found) >= MAX_REPORTED:
-            found.append(error("E504", f"{source}: more problems not shown"))
+            found.append(diag.more_problems_not_shown(source=source))
             return found
     return found
 
@@ -223,8 +222,7 @@ def check_schema(gltf: dict, source: str) -> list[Diagnostic]:
 
     def bad(where: str, what: str, value) -> None:
         if len(found) < MAX_SCHEMA_REPORTED:
-            found.append(error("E505", f"{source}: {where} must be {what}, not {_json_type(value)}",
-                               hint="re-export the avatar; its JSON does not follow the glTF schema"))
+            found.append(diag.gltf_wrong_type(source=source, where=where, what=what, found=_json_type(value)))
 
     def fits(value, kind: str) -> str | None:
         """None if `value` is of `kind`, else what it should be."""

@@ -12,7 +12,8 @@ import re
 from dataclasses import dataclass, fields
 
 from azeec.language import syntax as ast
-from azeec.base.diagnostics import CompileError, Span, error
+from azeec.base.diagnostics import CompileError, Span
+from azeec.base.diagnostics import codes as diag
 from azeec.language.parse import detect_notation, parse
 
 WIDTH = 100   # a functional call longer than this is written one argument per line
@@ -133,8 +134,7 @@ def format_text(text: str, file: str, to: str, notation: str = "auto") -> str:
         written = _token(bad.value if isinstance(bad, ast.Arg) else bad)
         if isinstance(bad, ast.Arg):
             written = f"the argument name '{bad.name}"
-        raise CompileError(error("E012", f"this file cannot be written in the {to} notation without changing it: "
-                                 f"{written} cannot be spelt there", bad.span))
+        raise CompileError(diag.fmt_name_not_spelt(bad.span, to=to, written=written))
     notes = comments(text)
     attached = _Attached(module.utterances, notes, text)
     heads = _definition_heads(module.utterances)
@@ -194,16 +194,13 @@ def _check_same(module: ast.Module, printed: str, file: str, to: str) -> None:
         again = parse(printed, file, to)
     except CompileError as exc:
         where = exc.diagnostics[0].span
-        raise CompileError(error("E012", f"this file cannot be written in the {to} notation without changing it: "
-                                 f"{exc.diagnostics[0].message} in the text it would give", where)) from None
+        raise CompileError(diag.fmt_reparse_fails(where, to=to, message=exc.diagnostics[0].message)) from None
     for old, new in zip(module.utterances, again.utterances):
         differs = _first_difference(old, new)
         if differs is not None:
-            raise CompileError(error("E012", f"this file cannot be written in the {to} notation without changing it: "
-                                     f"{_token(differs)} reads differently there", differs.span))
+            raise CompileError(diag.fmt_token_reads_differently(differs.span, to=to, token=_token(differs)))
     if len(module.utterances) != len(again.utterances):
-        raise CompileError(error("E012", f"this file cannot be written in the {to} notation without changing it",
-                                 Span(file, 1, 1)))
+        raise CompileError(diag.fmt_changes_tree(Span(file, 1, 1), to=to))
 
 
 def _first_difference(old, new):

@@ -15,7 +15,8 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 from lark.indenter import DedentError, Indenter
 
 from azeec.language import syntax as ast
-from azeec.base.diagnostics import CompileError, Span, error
+from azeec.base.diagnostics import CompileError, Span
+from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_NESTING
 from azeec.base.resources import data
 
@@ -218,9 +219,7 @@ def _vertical_node(node: _VerticalItem, children: list, file: str):
     text = str(node.token)
     if node.kind == "symbol" and children:
         if len(children) != 1 or isinstance(children[0], ast.Arg):
-            raise CompileError(error(
-                "E005", f"the named argument '{text[1:]} takes exactly one value, found {len(children)}",
-                span, hint="put each value under its own 'name line"))
+            raise CompileError(diag.named_argument_values(span, name=text[1:], found=len(children)))
         return ast.Arg(text[1:], children[0], span)
     if node.kind in ("rule", "word"):
         head = _rule_name(text)
@@ -232,10 +231,9 @@ def _vertical_node(node: _VerticalItem, children: list, file: str):
         args = ast.pair_arguments(None, suffix + _as_args(inline) + _as_args(children))
         return (ast.Bone if node.kind == "bone" else ast.Site)(span, name, args)
     if children:
-        raise CompileError(error(
-            "E004", f"{FRIENDLY_TERMINALS.get(node.token.type, node.token.type)} cannot have indented lines under it",
+        raise CompileError(diag.lines_under_value(
             children[0].span if not isinstance(children[0], ast.Arg) else children[0].span,
-            hint="indent arguments under a rule (:name) or an operator"))
+            what=FRIENDLY_TERMINALS.get(node.token.type, node.token.type)))
     return _leaf(node.kind, node.token, file)
 
 
@@ -280,9 +278,7 @@ def _top_level(items, file: str) -> list:
     args = ast.pair_arguments(None, _as_args(items))
     stray = [a for a in args if a.name is not None]
     if stray:
-        raise CompileError([error(
-            "E010", f"the named argument '{a.name} is not under a rule or operator", a.span,
-            hint="indent it under the rule it belongs to") for a in stray])
+        raise CompileError([diag.named_argument_outside(a.span, name=a.name) for a in stray])
     return [a.value for a in args]
 
 
@@ -338,9 +334,7 @@ def _check_depth(expr: ast.Expr) -> None:
     while stack:
         node, depth = stack.pop()
         if depth > MAX_NESTING:
-            raise CompileError(error(
-                "E007", f"this expression nests more than {MAX_NESTING:,} levels deep", node.span,
-                hint="split it into several utterances or rules; docs/diagnostics.md lists azeec's limits"))
+            raise CompileError(diag.nesting_too_deep(node.span, limit=MAX_NESTING))
         if isinstance(node, (ast.Apply, ast.Bone, ast.Site)):
             stack.extend((a.value, depth + 1) for a in node.args)
 
@@ -357,15 +351,13 @@ def parse_definitions(text: str, file: str, notation: str = "auto") -> list[ast.
         head = items[i]
         if isinstance(head, ast.Apply) and not head.args and head.name in (*NATIVE_OPERATORS, *MANUAL_OPERATORS) \
                 and i + 1 < len(items) and isinstance(items[i + 1], ast.Apply) and items[i + 1].name == "azop":
-            raise CompileError(error("E402", f"{head.name} is a native operator and cannot be redefined", head.span))
+            raise CompileError(diag.native_redefined(head.span, rule=head.name))
         if not (isinstance(head, ast.Apply) and not head.args and head.name not in NATIVE_OPERATORS):
-            raise CompileError(error("E006", f"expected the name of a rule definition, found {ast.describe(head)}",
-                                     head.span, hint="a definition is a name line followed by `azop`"))
+            raise CompileError(diag.definition_name_expected(head.span, found=ast.describe(head)))
         body = items[i + 1] if i + 1 < len(items) else None
         if not (isinstance(body, ast.Apply) and body.name == "azop"):
             where = body.span if body is not None else head.span
-            raise CompileError(error("E006", f"the definition of {head.name} needs `azop` on the next line",
-                                     where))
+            raise CompileError(diag.definition_without_azop(where, head=head.name))
         defs.append(ast.Definition(head.name, body, head.span, _doc_comment(lines, head.span.line)))
         i += 2
     return defs
@@ -395,10 +387,7 @@ def _run(text: str, file: str, notation: str):
         raise CompileError(_syntax_error(exc, source, file, notation)) from None
     except DedentError as exc:
         line = _dedent_line(source, str(exc))
-        raise CompileError(error(
-            "E003", "this line's indentation does not match any enclosing line",
-            Span(file, line, 1, line, 2) if line else None,
-            hint="indent by the same amount as a line above it")) from None
+        raise CompileError(diag.bad_indentation(Span(file, line, 1, line, 2) if line else None)) from None
 
 
 TEMPLATE_VARIABLE = re.compile(r"(?:(?<=^)|(?<=[\s(,]))(:?\?[^\W\d][\w\-$]*|:?\?)", re.M)
@@ -413,16 +402,11 @@ def _prescan(source: str, file: str) -> None:
         code = _blank_strings(_strip_comment(line))
         for found in TEMPLATE_VARIABLE.finditer(code):
             written = found[1]
-            problems.append(error(
-                "E011", f"{written} is a template variable: templates match utterances, they are not utterances",
-                Span(file, number, found.start(1) + 1, number, found.end(1) + 1),
-                hint="write the sign or rule it stands for, e.g. :tens-units(:five, :two) instead of ?info"))
+            problems.append(diag.template_variable(Span(file, number, found.start(1) + 1, number, found.end(1) + 1),
+                                                   written=written))
         for column, char in enumerate(code, 1):
             if char in CURLY_QUOTES:
-                problems.append(error(
-                    "E001", f"unexpected character {char!r}", Span(file, number, column, number, column + 1),
-                    hint="this is a typographic quote, as word processors write it; AZee quotes names with "
-                         "the straight apostrophe ' (as in 'smile) and strings with \""))
+                problems.append(diag.typographic_quote(Span(file, number, column, number, column + 1), char=char))
     if problems:
         raise CompileError(problems)
 
@@ -437,8 +421,7 @@ def _check_first_line(source: str, file: str) -> None:
         code = _strip_comment(line)
         if code.strip():
             if code[0] in " \t":
-                raise CompileError(error("E003", "the first line of a file must not be indented",
-                                         Span(file, number, 1, number, 2)))
+                raise CompileError(diag.indented_first_line(Span(file, number, 1, number, 2)))
             return
 
 
@@ -467,16 +450,14 @@ def _syntax_error(exc: UnexpectedInput, source: str, file: str, notation: str):
         lines = source.splitlines() or [""]
         line, column = len(lines), len(lines[-1]) + 1
         expected = _expected(exc)
-        return error("E002", "the file ends in the middle of an expression",
-                     Span(file, line, column, line, column + 1),
-                     hint=f"expected {expected}" if expected else None)
+        return diag.unexpected_end(Span(file, line, column, line, column + 1),
+                                   hint=f"expected {expected}" if expected else None)
     if isinstance(exc, UnexpectedCharacters):
         char = source[exc.pos_in_stream] if exc.pos_in_stream < len(source) else ""
         hint = None
         if notation == "vertical" and char in "(),":
             hint = "this looks like functional notation; the vertical notation takes one token per line"
-        return error("E001", f"unexpected character {char!r}", Span(file, line, column, line, column + 1),
-                     hint=hint)
+        return diag.unexpected_character(Span(file, line, column, line, column + 1), char=char, hint=hint)
     token = exc.token
     expected = _expected(exc)
     if token.type in ("_NL", "_INDENT", "_DEDENT"):
@@ -487,7 +468,7 @@ def _syntax_error(exc: UnexpectedInput, source: str, file: str, notation: str):
     if notation == "vertical" and token.type != "_NL" and "_NL" in (exc.expected or ()):
         hint = "the vertical notation takes one token per line"
     width = max(1, len(str(token)))
-    return error("E001", f"unexpected {found}", Span(file, line, column, line, column + width), hint=hint)
+    return diag.unexpected_token(Span(file, line, column, line, column + width), found=found, hint=hint)
 
 
 VALUE_TERMINALS = {"NAME", "NUMBER", "STRING", "SYMBOL", "REF", "BONE", "SITE", "ATOM", "RULE", "WORD"}

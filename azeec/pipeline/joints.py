@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from azeec.base.diagnostics import CompileError, Diagnostic, error, warning
+from azeec.base.diagnostics import CompileError, Diagnostic
+from azeec.base.diagnostics import codes as diag
 from azeec.base.resources import data
 from azeec.data.constraints import ManualConstraint, MorphConstraint
 
@@ -92,8 +93,7 @@ def _channels_of(c: ManualConstraint, table: JointTable) -> list[MorphConstraint
         if row is None:
             return None
         if not -1.0 <= weight <= 1.0:
-            raise CompileError(error("E111", f"weight {weight:g} is outside {code}'s range [-1, 1]", c.span,
-                                     hint="a weight is a fraction of the full action unit"))
+            raise CompileError(diag.weight_out_of_unit_range(c.span, weight=weight, morph=code))
         return [MorphConstraint(ch, round(deg * weight, 6), code, c.span) for ch, deg in row.items() if deg * weight != 0]
     if c.operator == "orient":
         bone = (args or {}).get("dir", values[0] if values else None)
@@ -200,9 +200,7 @@ def find_rig(gltf: dict, profile_file=None) -> Rig:
             for bone, v in doc.items():
                 names = [v] if isinstance(v, str) else v
                 if bone not in BONES or not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-                    raise CompileError(error(
-                        "E312", f"{profile_file}: [joints] {bone} = {v!r}: expected head, neck or eye = a node "
-                        "name or a list of node names", hint="see docs/avatars.md for the profile format"))
+                    raise CompileError(diag.bad_joint(profile_file=profile_file, bone=bone, value=v))
                 named[bone] = {n: 1.0 for n in names}
             by_name = _names(nodes)
             bones = _joints(gltf, {b: [(by_name[n], n, s) for n, s in m.items() if n in by_name] for b, m in named.items()})
@@ -322,9 +320,8 @@ def missing_bone_warnings(source: str, found: Rig, timeline) -> list[Diagnostic]
             continue
         rules = list(dict.fromkeys(f"{c.rule} ({c.origin})" for curve in curves for c in curve.own))
         by = ", ".join(rules[:5]) + (" and more" if len(rules) > 5 else "")
-        out.append(warning("W304", f"{source} has no {bone} joint (rig {found.name or 'none found'}); the {bone} "
-                           f"turns of {by} will not move", curves[0].own[0].span,
-                           hint="name the joints in a --profile-file [joints] table (see docs/avatars.md)"))
+        out.append(diag.no_joint(curves[0].own[0].span, source=source, bone=bone, rig=found.name or 'none found',
+                                 rules=by))
     return out
 
 

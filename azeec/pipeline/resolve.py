@@ -9,12 +9,13 @@ docs/language.md.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from azeec.data import nodes as n
 from azeec.language import syntax as ast
 from azeec.data.checker import Checker, carried_morph, key_motion, option_problem
-from azeec.base.diagnostics import CompileError, Diagnostic, Span, error, warning
+from azeec.base.diagnostics import CompileError, Diagnostic, Span
+from azeec.base.diagnostics import codes as diag
 from azeec.pipeline.joints import animated
 from azeec.data.library import DEFAULT_SIGN_DURATION, Library
 from azeec.base.limits import MAX_CONSTRAINTS, MAX_DURATION, MAX_PLACEMENTS
@@ -113,9 +114,8 @@ class Resolver:
             cursor = extents[-1][1] + rest
         duration = (extents[-1][1] + rest) if extents else 0.0
         if not duration <= MAX_DURATION:
-            raise CompileError(error("E117", f"the animation would last {duration:.6g} s, longer than azeec's limit of "
-                                     f"{MAX_DURATION:g} s", Span(module.file, 1, 1),
-                                     hint="split the utterances into several files"))
+            raise CompileError(diag.animation_too_long(Span(module.file, 1, 1), duration=duration,
+                                                       limit=MAX_DURATION))
         blocks.sort(key=lambda b: (b.start, b.end, b.kind, b.label, b.defined_at))
         return Score(tuple(blocks), duration, tuple(extents), tuple(self.diagnostics))
 
@@ -157,8 +157,7 @@ class Resolver:
     def _called_here(self, diag: Diagnostic, rule: str, span: Span) -> Diagnostic:
         if diag.related or diag.span is None or diag.span.file in self.user_files:
             return diag
-        return Diagnostic(diag.code, diag.severity, diag.message, diag.span, diag.hint, diag.notes,
-                          ((f"in {rule}, applied", span),))
+        return replace(diag, related=((f"in {rule}, applied", span),))
 
     def _sign(self, node: n.SignNode, env, ctx) -> Fragment:
         sign = self.lib.sign(node.gloss) if node.known else None
@@ -167,8 +166,7 @@ class Resolver:
         if node.placement is not None:
             point = self.evaluate(node.placement, env, ctx)
             if not isinstance(point, n.Point):
-                raise CompileError(error("E112", f"the placement of the sign {node.gloss} must be a point of the "
-                                         "signing space (^Rssp, ^Lssp, ^Cssp or a name)", node.placement.span))
+                raise CompileError(diag.placement_not_point(node.placement.span, sign=node.gloss))
             placement = point.name
         return self._sign_block(node.gloss, node.gloss, duration, node.span, ctx, placement)
 
@@ -185,23 +183,19 @@ class Resolver:
         ident = self.evaluate(node.id_node, env, ctx)
         weight = self.evaluate(node.weight, env, ctx)
         if not isinstance(weight, float):
-            raise CompileError(error("E105", f"a morph weight must be a number, found {_what(weight)}",
-                                     node.weight.span))
+            raise CompileError(diag.weight_not_number(node.weight.span, found=_what(weight)))
         if not isinstance(ident, n.Quoted):
-            raise CompileError(error("E113", f"morph expects a morph id ('AU12), found {_what(ident)}",
-                                     node.id_node.span))
+            raise CompileError(diag.morph_id_expected(node.id_node.span, found=_what(ident)))
         canonical = self.morphset.canonical(ident.name)
         if canonical is None:
             region = self.morphset.carried_region(ident.name)
             if region is not None:
                 return n.Constraints(manual=(carried_morph(ident.name, weight, region, ident.span),))
-            raise CompileError(error("E106", f"unknown morph '{ident.name}", ident.span,
-                                     hint="`azeec morphs` lists the morph set"))
+            raise CompileError(diag.unknown_morph_listed(ident.span, morph=ident.name))
         high = self.morphset.get(canonical).high
         if not -high <= weight <= high:
-            raise CompileError(error("E111", f"weight {weight:g} is outside morph {canonical}'s range "
-                                     f"[-{high:g}, {high:g}]", node.weight.span,
-                                     hint="a weight is a fraction of the full action unit"))
+            raise CompileError(diag.weight_out_of_range(node.weight.span, weight=weight, canonical=canonical,
+                                                        high=high))
         return n.Constraints((MorphConstraint(canonical, weight, ident.name, node.span),))
 
     def _cstr(self, node: n.CstrNode, env, ctx) -> n.Constraints:
@@ -222,18 +216,14 @@ class Resolver:
                 morphs += value.morphs
                 manual += value.manual
             else:
-                raise CompileError(error("E105", f"{where} holds constraints (morph ...), found {_what(value)}",
-                                         item.span))
+                raise CompileError(diag.item_not_constraint(item.span, where=where, found=_what(value)))
         return n.Constraints(tuple(morphs), tuple(manual))
 
     def _count_constraints(self, count: int, ctx) -> None:
         """E116 before a cstr copies `count` more constraints: nested rules that repeat their argument multiply them."""
         self._constraints_made += count
         if self._constraints_made > MAX_CONSTRAINTS:
-            raise CompileError(error(
-                "E116", f"this input expands into too much work: more than {MAX_CONSTRAINTS:,} constraints "
-                "gathered by cstr", ctx.origin,
-                hint="nest fewer rules inside each other; docs/diagnostics.md lists azeec's limits"))
+            raise CompileError(diag.too_many_constraints(ctx.origin, limit=MAX_CONSTRAINTS))
 
     def _carried_args(self, args, env, ctx) -> tuple:
         return tuple((name, n.data_of(self.evaluate(value, env, ctx))) for name, value in args)
@@ -253,15 +243,13 @@ class Resolver:
         else:
             duration = self.evaluate(node.duration, env, ctx)
             if not isinstance(duration, float) or duration <= 0:
-                raise CompileError(error("E109", "the duration after key must be a positive number of seconds",
-                                         node.duration.span))
+                raise CompileError(diag.key_duration(node.duration.span))
             options = {}
             for name, value_node, span in node.options:
                 value = self.evaluate(value_node, env, ctx)
-                problem = option_problem(name, value, self.lib.motions)
+                problem = option_problem(name, value, self.lib.motions, span)
                 if problem is not None:
-                    code, message, hint = problem
-                    raise CompileError(error(code, message, span, hint=hint))
+                    raise CompileError(problem)
                 options[name] = value
             motion = key_motion(options, node.span)
             constraints = self._gather(node.constraints, env, ctx, "key")
@@ -282,19 +270,14 @@ class Resolver:
             self._warned.add(span)
             if constraint.operator == "morph":
                 written, region = constraint.args[0][1], constraint.args[2][1]
-                self.diagnostics.append(warning(
-                    "W103", f"'{written} is a {region} morph: it is kept in the score, but azeec animates the "
-                    "face only", span))
+                self.diagnostics.append(diag.skeletal_morph_kept(span, written=written, region=region))
             else:
-                self.diagnostics.append(warning(
-                    "W102", f"the {constraint.operator} constraint is kept in the score, but azeec animates the "
-                    "face only", span))
+                self.diagnostics.append(diag.manual_constraint_kept(span, operator=constraint.operator))
 
     def _hold(self, node: n.HoldNode, env, ctx) -> Fragment:
         duration = self.evaluate(node.duration, env, ctx)
         if not isinstance(duration, float) or duration <= 0:
-            raise CompileError(error("E109", "the duration after hold must be a positive number of seconds",
-                                     node.duration.span))
+            raise CompileError(diag.hold_duration(node.duration.span))
         block = Block("hold", "", 0.0, duration, ctx.rule, ctx.origin, node.span, path=ctx.path)
         return Fragment((block,), 0.0, duration)
 
@@ -326,10 +309,7 @@ class Resolver:
     def _moved(self, fragment: Fragment, at, label: str, ctx: _Context) -> list[Block]:
         self._placements += len(fragment.blocks)
         if self._placements > MAX_PLACEMENTS:
-            raise CompileError(error(
-                "E116", f"this input expands into too much work: more than {MAX_PLACEMENTS:,} block "
-                "placements in nested syncs", ctx.origin,
-                hint="nest fewer rules inside each other; docs/diagnostics.md lists azeec's limits"))
+            raise CompileError(diag.too_many_placements(ctx.origin, limit=MAX_PLACEMENTS))
         return [_retimed(b, start=at(b.start), end=at(b.end), label=f"{b.label}.{label}" if b.label else label)
                 for b in fragment.blocks]      # moved and labelled in one copy
 
@@ -340,8 +320,8 @@ class Resolver:
         length = fragment.end - fragment.start
         if start is not None and end is not None:
             if end < start:
-                raise CompileError(error("E109", f"block {part.label} would end {start - end:g} s before it starts",
-                                         part.end.span))
+                raise CompileError(diag.block_ends_before_start(part.end.span, label=part.label,
+                                                                seconds=start - end))
             scale = (end - start) / length if length > 0 else 1.0
             return _move(start - fragment.start, scale, pivot=fragment.start)
         if start is not None:
@@ -357,7 +337,7 @@ class Resolver:
         items = items if isinstance(items, tuple) else (items,)
         gap = self.evaluate(node.gap, env, ctx)
         if not isinstance(gap, float) or gap < 0:
-            raise CompileError(error("E109", "'gap takes a number of seconds, 0 or more", node.gap.span))
+            raise CompileError(diag.series_gap(node.gap.span))
         blocks: list[Block] = []
         cursor: float | None = None
         first = 0.0
@@ -389,15 +369,14 @@ class Resolver:
         if bound is not None and getattr(bound.node, "span", None) is not None \
                 and bound.node.span.file in self.user_files:
             # the value came from the user's argument: point there, not into the template
-            raise CompileError(error("E105", f"{_written(bound.node, value)} is given where a score (a sign or a "
-                                     "rule) is expected", bound.node.span,
-                                     notes=(f"it is used as {what} at {node.span}",),
-                                     hint=_atom_hint(value, self.lib)))
+            raise CompileError(diag.score_expected(bound.node.span, written=_written(bound.node, value),
+                                                   hint=_atom_hint(value, self.lib),
+                                                   notes=(f"it is used as {what} at {node.span}",)))
         found = _written(node, value)
         if isinstance(node, n.Param):
             found = f"^{node.name} ({_what(value)})"
-        raise CompileError(error("E105", f"{what} must be a score (a sign or a rule), found {found}", node.span,
-                                 hint=_atom_hint(value, self.lib)))
+        raise CompileError(diag.score_expected_found(node.span, what=what, found=found,
+                                                     hint=_atom_hint(value, self.lib)))
 
     def _atom(self, atom: n.AtomValue, ctx: _Context | None) -> Fragment | None:
         """`.nb-5` where a score is expected: the sign the lexicon's [atoms] names."""
@@ -483,9 +462,7 @@ def _check_times(fragment: Fragment, span: Span) -> None:
     bad = next((t for t in times if not (math.isfinite(t) and abs(t) <= MAX_DURATION)), None)
     if bad is not None or not fragment.end - fragment.start <= MAX_DURATION:
         shown = bad if bad is not None else fragment.end - fragment.start
-        raise CompileError(error("E117", f"this utterance reaches a time of {shown:.6g} s, beyond azeec's limit of "
-                                 f"{MAX_DURATION:g} s", span,
-                                 hint="durations and offsets are in seconds; check for a very large number"))
+        raise CompileError(diag.time_out_of_range(span, time=shown, limit=MAX_DURATION))
 
 
 def resolve(module: ast.Module, library: Library, morphset: MorphSet, user_files: set[str] | None = None,

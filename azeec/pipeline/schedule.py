@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from azeec.pipeline.curves import Contribution, CorrectiveCurve, Envelope, MorphCurve, sorted_unique
-from azeec.base.diagnostics import CompileError, Diagnostic, error, warning
+from azeec.base.diagnostics import CompileError, Diagnostic
+from azeec.base.diagnostics import codes as diag
 from azeec.data.library import Library
 from azeec.base.limits import MAX_SWINGS
 from azeec.data.morphset import MorphSet
@@ -75,9 +76,8 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
             curves[morph.id] = curve
         elif antagonist is None:
             quiet.append(curve)    # it never rises: say so if a negative weight was cut to 0
-    diagnostics = [warning("W203", f"face block {m.block.label} of {m.block.rule} lasts "
-                           f"{m.block.duration * 1000:.3g} ms, too short to show; it is left out",
-                           m.block.origin, hint="give the block at least two frames (34 ms)")
+    diagnostics = [diag.face_block_too_short(m.block.origin, label=m.block.label, rule=m.block.rule,
+                                             ms=m.block.duration * 1000)
                    for m in motions if not m.ramps and m.weights]
     diagnostics += [d for curve in quiet for d in clamp_warnings(curve, combine_file)]
     diagnostics += [d for curve in curves.values()
@@ -112,10 +112,8 @@ def _within_budget(score: Score, library: Library) -> None:
     for block in score.face_blocks():
         total += swings(block, library.motions[block.motion.template])
         if total > MAX_SWINGS:
-            raise CompileError(error(
-                "E116", f"this input expands into too much work: more than {MAX_SWINGS:,} oscillation "
-                f"cycles or turns (this {block.motion.template} key of {block.duration:g} s adds its share)",
-                block.origin, hint="use a longer 'period or shorter keys; docs/diagnostics.md lists azeec's limits"))
+            raise CompileError(diag.too_many_swings(block.origin, limit=MAX_SWINGS, template=block.motion.template,
+                                                    duration=block.duration))
 
 
 def corrective_curves(curves: dict[str, MorphCurve], morphset: MorphSet) -> dict[str, CorrectiveCurve]:
@@ -174,10 +172,9 @@ def clamp_warnings(curve: MorphCurve, combine_file: str = DEFAULT_COMBINE) -> li
         at = float(t[worst])
         bound = curve.high if raw[worst] > curve.high else curve.low
         active = [c for c in curve.sources() if c.envelope.start <= at <= c.envelope.end]
-        found.append(warning(
-            "W201", f"morph {curve.morph} sums to {raw[worst]:.2f} at {at:.2f} s and is clamped to {bound:g} "
-            f"from {t[i]:.2f} s to {t[j]:.2f} s; rules: {_names(active)}", active[0].span if active else None,
-            hint=f"lower a weight, or give the morph another combination policy in {combine_file}"))
+        found.append(diag.clamped(active[0].span if active else None, morph=curve.morph, raw=raw[worst], at=at,
+                                  bound=bound, start=t[i], end=t[j], rules=_names(active),
+                                  combine_file=combine_file))
     return found
 
 
@@ -196,8 +193,7 @@ def override_warnings(curve: MorphCurve, combine_file: str = DEFAULT_COMBINE) ->
         if curve.policy == "max" and (c.weight > 0) != (d.weight > 0):
             continue
         if len(found) >= MAX_OVERRIDES_REPORTED:    # hundreds of overlapping blocks: say so once
-            found.append(warning("W202", f"morph {curve.morph}: more contributions set aside; not shown",
-                                 c.span, hint=f"policies and priorities are set in {combine_file}"))
+            found.append(diag.more_overrides_not_shown(c.span, morph=curve.morph, combine_file=combine_file))
             break
         t = np.linspace(max(c.envelope.start, d.envelope.start), min(c.envelope.end, d.envelope.end), 257)
         present = {id(x): x.presence(t)[0] > 1e-6 for x in (c, d)}
@@ -212,8 +208,7 @@ def override_warnings(curve: MorphCurve, combine_file: str = DEFAULT_COMBINE) ->
                          for w, lo in ((c, d), (d, c))]
         for winner, loser, where, how in stretches:
             for a, b in _stretches(where):
-                found.append(warning(
-                    "W202", f"morph {curve.morph}: {winner.rule} ({winner.origin}) overrides {loser.rule} "
-                    f"({loser.origin}) from {t[a]:.2f} s to {t[b]:.2f} s; {how}", winner.span,
-                    hint=f"policies and priorities are set in {combine_file}"))
+                found.append(diag.overridden(winner.span, morph=curve.morph, rule=winner.rule,
+                                             origin=winner.origin, rule2=loser.rule, origin2=loser.origin,
+                                             start=t[a], end=t[b], how=how, combine_file=combine_file))
     return found

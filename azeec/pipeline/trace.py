@@ -61,7 +61,7 @@ def _under_way(sources, times: list[float]):
 def score_doc(result, sources=None) -> dict:
     """The document score_json writes. With the run's Sources, blocks also carry their
     source lines and diagnostics their terminal rendering."""
-    from azeec.base.diagnostics import render
+    from azeec.base.diagnostics.render import render
     from azeec.data.morphset import load_morphset
 
     score, timeline, keys = result.score, result.timeline, result.keyframes

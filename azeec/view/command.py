@@ -6,14 +6,20 @@ import sys
 import threading
 from pathlib import Path
 
+from azeec.base.diagnostics import Diagnostic
+from azeec.base.diagnostics import codes as diag
+from azeec.base.diagnostics.render import as_json, render
 from azeec.compiler import Options
 from azeec.view.session import Attempt, Session
 from azeec.view.watch import Watcher
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE, EXIT_OUTPUT = 0, 1, 2, 3
+_as_json = {"on": False}   # --diagnostics json: the standard error holds only JSON lines
 
 
 def _say(text: str, stream=None) -> None:
+    if _as_json["on"] and stream is None:
+        return
     try:
         print(text, file=stream or sys.stderr, flush=True)
     except (BrokenPipeError, ValueError):   # nobody reads the terminal any more; the page still shows
@@ -24,11 +30,23 @@ def _report(attempt: Attempt, quiet: bool) -> None:
     for d in attempt.diagnostics:
         if quiet and d.severity != "error":
             continue
-        _say(d.text)
+        _fail(d.json) if _as_json["on"] else _say(d.text)
+
+
+def _fail(line: str) -> None:
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except (BrokenPipeError, ValueError):
+        pass
+
+
+def _diagnostic(d: Diagnostic) -> None:
+    _fail(as_json(d) if _as_json["on"] else render(d))
 
 
 def run(source: Path, options: Options, port: int, static: Path | None, quiet: bool = False,
-        open_browser: bool = False, inputs: list[Path] = ()) -> int:
+        open_browser: bool = False, inputs: list[Path] = (), diagnostics: str = "text") -> int:
+    _as_json["on"] = diagnostics == "json"
     session = Session(source, options)
     if static is not None:
         return _write_static(session, static, quiet, inputs)
@@ -39,7 +57,7 @@ def run(source: Path, options: Options, port: int, static: Path | None, quiet: b
     except PortError as exc:
         hint = (f"port {exc.free} is free: add --port {exc.free} (or --port 0 for any free port)" if exc.free
                 else "choose another port with --port (0 picks a free one)")
-        _say(f"azeec: error[E306]: cannot serve on 127.0.0.1:{exc.port}: {exc.reason}\n  = hint: {hint}")
+        _diagnostic(diag.port_taken(port=exc.port, why=exc.reason, hint=hint))
         return EXIT_OUTPUT
     stop_on_term = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _interrupt) if stop_on_term else None
@@ -84,7 +102,7 @@ def _write_static(session: Session, output: Path, quiet: bool, inputs: list[Path
     from azeec.view.page import static_html
 
     if any(same_file(p, output) for p in inputs):
-        _say(f"azeec: error[E303]: refusing to write over an input file: {output}")
+        _diagnostic(diag.overwrite_input(output=output))
         return EXIT_USAGE
     attempt = session.build()
     _report(attempt, quiet)
@@ -95,6 +113,6 @@ def _write_static(session: Session, output: Path, quiet: bool, inputs: list[Path
         state = {**session.state(), "seconds": None, "finished": None}
         write_atomic(output, static_html(state, session.good.glb))
     except OSError as exc:
-        _say(f"azeec: error[E304]: cannot write {exc.filename or output}: {exc.strerror or exc}")
+        _diagnostic(diag.cannot_write(path=exc.filename or output, why=exc.strerror or exc))
         return EXIT_OUTPUT
     return EXIT_OK

@@ -11,15 +11,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from azeec.compiler import Options, compile_file
-from azeec.base.diagnostics import CompileError, Diagnostic, Sources, render
+from azeec.base.diagnostics import CompileError, Diagnostic, Sources
+from azeec.base.diagnostics import codes as diag
+from azeec.base.diagnostics.render import as_json, render
 
 
 @dataclass(frozen=True)
 class Shown:
-    """A diagnostic as the terminal shows it (azeec.base.diagnostics.render)."""
+    """A diagnostic as the terminal shows it (azeec.base.diagnostics.render), and as a JSON line."""
     severity: str
     code: str
     text: str
+    json: str
 
 
 @dataclass(frozen=True)
@@ -47,17 +50,21 @@ class Attempt:
 
 
 def _shown(diagnostics: list[Diagnostic], sources: Sources) -> tuple[Shown, ...]:
-    return tuple(Shown(d.severity.value, d.code, render(d, sources)) for d in diagnostics)
+    return tuple(_one(d, sources) for d in diagnostics)
+
+
+def _one(d: Diagnostic, sources: Sources | None = None) -> Shown:
+    return Shown("error" if d.is_error else d.severity.value, d.code or "internal", render(d, sources), as_json(d))
 
 
 def _failure(exc: BaseException) -> Shown:
     """What azeec's command line says for a failure that is not a diagnostic."""
     if isinstance(exc, RecursionError):
-        return Shown("error", "E007", "azeec: error[E007]: the input nests too deeply for azeec")
+        return _one(diag.nests_too_deeply())
     if isinstance(exc, MemoryError):
-        return Shown("error", "E009", "azeec: error[E009]: azeec ran out of memory on this input")
-    return Shown("error", "internal", f"azeec: internal error: {type(exc).__name__}: {exc}\n"
-                 "  = note: this is a bug in azeec; set AZEEC_DEBUG=1 for details")
+        return _one(diag.out_of_memory_serving())
+    return _one(diag.internal(kind=type(exc).__name__, text=str(exc),
+                              notes=("this is a bug in azeec; set AZEEC_DEBUG=1 for details",)))
 
 
 class Session:

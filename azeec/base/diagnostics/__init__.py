@@ -1,0 +1,160 @@
+"""Diagnostics as data: every problem azeec reports is a Diagnostic, made by one of the
+Messages of the table in codes.py (a code, its severity and title, a template of named
+fields, a hint), and rendered in one place, render.py, as a compiler's text or as JSON.
+
+docs/diagnostics.md documents every code of the table (tests/test_diagnostics.py holds the two together).
+"""
+from __future__ import annotations
+
+import difflib
+import enum
+import string
+import unicodedata
+from dataclasses import dataclass, field
+from functools import cached_property
+
+
+class Severity(enum.Enum):
+    ERROR = "error"
+    WARNING = "warning"
+    NOTE = "note"
+    INTERNAL = "internal error"   # a bug in azeec, not in the input
+
+
+@dataclass(frozen=True, order=True)
+class Span:
+    """A region of a source file; lines and columns start at 1."""
+
+    file: str
+    line: int
+    column: int
+    end_line: int = 0
+    end_column: int = 0
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.column}"
+
+
+@dataclass(frozen=True)
+class Label:
+    """A secondary place of a diagnostic and what it is there: "first given here".
+    Text shows it under the quoted line, as rustc does; JSON lists it with the primary span."""
+
+    span: Span
+    text: str
+    in_text: bool = True   # False: listed in JSON only ("defined here"), so the text stays as 3e8f45a's
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    code: str | None               # None: a usage or internal error, which has no code
+    severity: Severity
+    message: str
+    span: Span | None = None
+    hint: str | None = None
+    notes: tuple[str, ...] = ()
+    related: tuple[tuple[str, Span], ...] = ()   # where a template error was used from: a note, quoted too
+    labels: tuple[Label, ...] = ()               # secondary places, each under a caret line of its own
+    fields: tuple[tuple[str, object], ...] = ()  # the named values the message was built from
+    verbatim: bool = False                       # printed unescaped, as azeec always printed it
+
+    @property
+    def is_error(self) -> bool:
+        return self.severity in (Severity.ERROR, Severity.INTERNAL)
+
+
+@dataclass(frozen=True)
+class Code:
+    """One diagnostic code: what docs/diagnostics.md lists under its heading."""
+
+    code: str | None
+    severity: Severity
+    title: str
+
+
+@dataclass(frozen=True)
+class Message:
+    """One wording of a code, built from named fields: `unknown rule {name}`.
+    Called with a span and the fields, it is the Diagnostic; a hint that depends on
+    more than the fields (a "did you mean") is given at the call when the table has none."""
+
+    code: Code
+    text: str
+    hint: str | None = None
+    verbatim: bool = False
+
+    @cached_property
+    def field_names(self) -> frozenset[str]:
+        parse = string.Formatter().parse
+        return frozenset(name for template in (self.text, self.hint or "")
+                         for _, name, _, _ in parse(template) if name)
+
+    def __call__(self, at: Span | None = None, /, *, hint: str | None = None, notes: tuple[str, ...] = (),
+                 labels: tuple[Label, ...] = (), **fields) -> Diagnostic:
+        if set(fields) != self.field_names:
+            raise TypeError(f"{self.code.code} {self.text!r} takes the fields {sorted(self.field_names)}, "
+                            f"given {sorted(fields)}")
+        if hint is not None and self.hint is not None:
+            raise TypeError(f"{self.code.code} {self.text!r} has its hint in the table")
+        return Diagnostic(self.code.code, self.code.severity, self.text.format(**fields), at,
+                          self.hint.format(**fields) if self.hint is not None else hint, tuple(notes),
+                          labels=tuple(labels), fields=tuple(fields.items()), verbatim=self.verbatim)
+
+
+class CompileError(Exception):
+    """Raised by a stage that cannot go on; carries every error it found."""
+
+    def __init__(self, diagnostics: list[Diagnostic] | Diagnostic):
+        if isinstance(diagnostics, Diagnostic):
+            diagnostics = [diagnostics]
+        self.diagnostics = list(diagnostics)
+        super().__init__("; ".join(d.message for d in self.diagnostics))
+
+
+@dataclass
+class Sources:
+    """The text of every file read in a run, so diagnostics can quote it."""
+
+    texts: dict[str, str] = field(default_factory=dict)
+
+    def add(self, name: str, text: str) -> None:
+        self.texts[name] = text
+
+    def line(self, name: str, line: int) -> str | None:
+        text = self.texts.get(name)
+        if text is None:
+            return None
+        lines = text.splitlines()
+        if 1 <= line <= len(lines):
+            return lines[line - 1]
+        return None
+
+
+def fold(name: str) -> str:
+    """A name without case or accents: `Irak` = `irak`, `météo` = `meteo`, `âge` = `age`."""
+    decomposed = unicodedata.normalize("NFKD", name.casefold())
+    return "".join(ch for ch in decomposed if not unicodedata.combining(ch))
+
+
+def nearest(name: str, candidates, n: int = 3) -> list[str]:
+    """The closest known names, for 'did you mean' hints: spellings that differ only
+    in case or accents first (`âge` -> `age`, not `neige`), then the nearest by letters."""
+    pool = sorted(set(candidates))
+    key = fold(name)
+    by_fold: dict[str, list[str]] = {}
+    for c in pool:
+        by_fold.setdefault(fold(c), []).append(c)
+    same = [c for c in by_fold.get(key, []) if c != name]
+    folded = [c for k in difflib.get_close_matches(key, list(by_fold), n=n, cutoff=0.75) for c in by_fold[k]]
+    close = difflib.get_close_matches(name, pool, n=n, cutoff=0.6)
+    if not same + folded + close:
+        lowered = {c.lower(): c for c in pool}
+        close = [lowered[c] for c in difflib.get_close_matches(name.lower(), list(lowered), n=n, cutoff=0.5)]
+    return list(dict.fromkeys(same + folded + close))[:n]
+
+
+def did_you_mean(name: str, candidates, quote: str = "") -> str | None:
+    close = nearest(name, candidates)
+    if not close:
+        return None
+    return "did you mean " + " or ".join(f"{quote}{c}" for c in close) + "?"

@@ -1,0 +1,231 @@
+"""The commands: each reads its inputs, reports its diagnostics (report.py) and writes
+its outputs whole or not at all, returning the exit status.
+
+Output paths follow one rule in every command: `-o FILE` writes FILE; `-o DIR` (an existing
+folder, or any path ending in /) writes DIR/<input stem> with the command's suffix; without
+-o the input's name with that suffix. A folder that does not exist is E304, never created.
+"""
+from __future__ import annotations
+
+import gc
+import sys
+from pathlib import Path
+
+from azeec.base.diagnostics import CompileError, Sources
+from azeec.base.diagnostics import codes as diag
+from azeec.base.diagnostics.render import shown
+from azeec.base.limits import forget_reads, inputs_read, read_text
+from azeec.base.output import folder_problem, output_path, refusal, same_file, write_all_atomic, write_atomic
+from azeec.cli import report
+from azeec.cli.report import fail, say
+from azeec.compiler import Options, compile_file
+from azeec.data.library import load_library
+from azeec.data.morphset import load_morphset
+from azeec.language.fmt import format_text
+
+EXIT_OK, EXIT_INPUT, EXIT_USAGE, EXIT_OUTPUT, EXIT_INTERNAL = 0, 1, 2, 3, 70
+
+
+def _options(args, **extra):
+    return Options(notation=args.notation, rest=args.rest, lexicons=tuple(args.lexicon), rules=tuple(args.rules),
+                   **extra)
+
+
+def _scheduled(args):
+    """The options of a command that schedules but writes no .glb (plot, check)."""
+    return _options(args, link_gap=args.link_gap, combine=args.combine, blinks=args.blinks)
+
+
+def _folder_missing(*targets: Path | None) -> bool:
+    """E304 for an output whose folder is not there (see the module's docstring)."""
+    for target in targets:
+        problem = folder_problem(target) if target is not None else None
+        if problem:
+            fail(diag.cannot_write(path=target, why=problem), EXIT_OUTPUT)
+            return True
+    return False
+
+
+def cmd_compile(args) -> int:
+    output = output_path(args.output, args.input, ".glb")
+    score = output_path(args.emit_score, args.input, ".score.json") if args.emit_score else None
+    sources = Sources()
+    inputs = [args.input, *args.lexicon, *args.rules, *(p for p in (args.avatar, args.combine, args.profile_file) if p)]
+    targets = [output, *([score] if score is not None else [])]
+    forget_reads()
+    if why := refusal(targets, inputs):
+        return fail(diag.refused(why=shown(why)), EXIT_USAGE)
+    if _folder_missing(output, score):
+        return EXIT_OUTPUT
+    if args.sample and args.interpolation == "cubic":
+        return fail(diag.sample_with_cubic(), EXIT_USAGE)
+    options = _options(args, interpolation=args.interpolation, sample_fps=args.sample, avatar=args.avatar,
+                       animation_name=args.name, link_gap=args.link_gap, combine=args.combine, blinks=args.blinks,
+                       profile=args.profile,
+                       profile_file=args.profile_file)
+    try:
+        result = compile_file(args.input, options, sources)
+    except CompileError as exc:
+        report.report(exc.diagnostics, sources)
+        return EXIT_INPUT
+    report.report(result.diagnostics, sources, args.quiet)
+    if why := refusal(targets, inputs, inputs_read()):   # every file the compile read (a .gltf's buffers)
+        return fail(diag.refused(why=shown(why)), EXIT_USAGE)
+    data = result.glb
+    if output.suffix.lower() == ".gltf":
+        from azeec.gltf.export import embedded_gltf   # lazy: numpy loads after app._one_thread_per_library()
+        data = embedded_gltf(result.glb)
+    outputs = [(output, data)]
+    if score is not None:
+        from azeec.pipeline.trace import score_json   # lazy: numpy, as embedded_gltf
+        outputs.append((score, score_json(result).encode("utf-8", "replace")))   # names may not be UTF-8
+    try:
+        write_all_atomic(outputs)
+    except OSError as exc:
+        return fail(diag.cannot_write(path=shown(str(exc.filename or output)), why=exc.strerror or exc), EXIT_OUTPUT)
+    if not args.quiet:
+        keys = result.keyframes
+        also = f"; the score in {score}" if score is not None else ""
+        say(f"azeec: wrote {output}: {result.score.duration:.2f} s, {keys.count:,} {keys.interpolation} keys "
+             f"for {len(keys.morphs)} morphs, {len(data):,} bytes{also}")
+    return EXIT_OK
+
+
+def cmd_plot(args) -> int:
+    try:
+        import matplotlib  # noqa: F401  (lazy: only to know it is there before compiling; it is optional)
+    except ImportError as exc:
+        return fail(diag.no_matplotlib(why=exc), EXIT_OUTPUT)
+    output = output_path(args.output, args.input, ".png")
+    if why := refusal([output], [args.input, *args.lexicon, *args.rules, *([args.combine] if args.combine else [])]):
+        return fail(diag.refused(why=shown(why)), EXIT_USAGE)
+    if _folder_missing(output):
+        return EXIT_OUTPUT
+    sources = Sources()
+    try:
+        result = compile_file(args.input, _scheduled(args), sources, export=False)
+    except CompileError as exc:
+        report.report(exc.diagnostics, sources)
+        return EXIT_INPUT
+    report.report(result.diagnostics, sources, args.quiet)
+    from azeec.cli.plot import plot_png   # lazy: matplotlib, optional
+    data = plot_png(result, title=args.input.name)
+    try:
+        write_atomic(output, data)
+    except OSError as exc:
+        return fail(diag.cannot_write(path=shown(str(output)), why=exc.strerror or exc), EXIT_OUTPUT)
+    if not args.quiet:
+        say(f"azeec: wrote {output}: {len(result.timeline.curves)} morphs over {result.score.duration:.2f} s, "
+             f"{len(data):,} bytes")
+    return EXIT_OK
+
+
+def cmd_check(args) -> int:
+    status = EXIT_OK
+    for path in args.inputs:
+        sources = Sources()
+        try:
+            result = compile_file(path, _scheduled(args), sources, export=False)
+        except CompileError as exc:
+            report.report(exc.diagnostics, sources)
+            status = EXIT_INPUT
+            continue
+        report.report(result.diagnostics, sources, args.quiet)
+    return status
+
+
+def cmd_rules(args) -> int:
+    sources = Sources()
+    try:
+        lib = load_library(list(args.lexicon), list(args.rules))
+    except CompileError as exc:
+        _quote_user_files(sources, [*args.lexicon, *args.rules])
+        report.report(exc.diagnostics, sources)
+        return EXIT_INPUT
+    if args.check:
+        _quote_user_files(sources, [*args.lexicon, *args.rules])
+        report.report(lib.diagnostics, sources, args.quiet)
+        if not report.as_json_lines():   # the standard error holds only JSON lines then
+            print(f"{len(lib.rules)} rules checked, {len(lib.signs)} signs", file=sys.stderr)
+        return EXIT_OK
+    for rule in sorted(lib.rules.values(), key=lambda r: r.name):
+        doc = f"alias of {rule.alias_of}: {rule.doc}" if rule.alias_of else rule.doc
+        print(f"{rule.signature():32} {doc}")
+    print(f"\n{len(lib.signs)} lexical signs in the lexicon: " + ", ".join(sorted(lib.signs)))
+    return EXIT_OK
+
+
+def _quote_user_files(sources: Sources, paths) -> None:
+    """The user's lexicon and rules files, so diagnostics can quote their lines."""
+    for path in paths:
+        try:
+            sources.add(str(path), Path(path).read_text("utf-8", errors="replace"))
+        except OSError:
+            pass
+
+
+def cmd_fmt(args) -> int:
+    sources = Sources()
+    output = output_path(args.output, args.input, ".azee") if args.output is not None else None
+    if output is not None and same_file(args.input, output):
+        return fail(diag.overwrite_input(output=output), EXIT_USAGE)
+    if _folder_missing(output):
+        return EXIT_OUTPUT
+    try:
+        text = read_text(args.input)
+        sources.add(str(args.input), text)
+        printed = format_text(text, str(args.input), args.to, args.notation)
+    except CompileError as exc:
+        report.report(exc.diagnostics, sources)
+        return EXIT_INPUT
+    if output is None:
+        sys.stdout.write(printed)
+        return EXIT_OK
+    try:
+        write_atomic(output, printed.encode("utf-8"))
+    except OSError as exc:
+        return fail(diag.cannot_write(path=shown(str(output)), why=exc.strerror or exc), EXIT_OUTPUT)
+    return EXIT_OK
+
+
+def cmd_morphs(args) -> int:
+    ms = load_morphset()
+    print(f"{ms.title} ({len(ms.morphs)} morphs)")
+    for m in ms.morphs:
+        extra = f" (alternative of {m.alt_of})" if m.alt_of else ""
+        print(f"{m.id:18} {m.region:7} {m.side:5} {m.name}{extra}")
+    if ms.aliases:
+        print("\naliases: " + ", ".join(f"{a} -> {t}" for a, t in sorted(ms.aliases.items())))
+    regions: dict[str, list[str]] = {}
+    for morph, region in ms.carried.items():
+        regions.setdefault(region, []).append(morph)
+    for region, morphs in regions.items():
+        print(f"\ncarried, not animated ({region}): " + ", ".join(morphs))
+    return EXIT_OK
+
+
+def cmd_view(args) -> int:
+    from azeec.view.command import run   # lazy: numpy (the page's score), after _one_thread_per_library()
+    from azeec.view.server import DEFAULT_PORT
+
+    gc.enable()    # a long-running server: run() turned the collector off for one-shot commands
+    if args.sample and args.interpolation == "cubic":
+        return fail(diag.sample_with_cubic(), EXIT_USAGE)
+    static = output_path(args.static, args.input, ".html") if args.static is not None else None
+    if _folder_missing(static):
+        return EXIT_OUTPUT
+    options = _options(args, interpolation=args.interpolation, sample_fps=args.sample, avatar=args.avatar,
+                       animation_name=args.name, link_gap=args.link_gap, combine=args.combine, profile=args.profile,
+                       profile_file=args.profile_file)
+    inputs = [args.input, *args.lexicon, *args.rules, *(p for p in (args.avatar, args.combine, args.profile_file) if p)]
+    port = DEFAULT_PORT if args.port is None else args.port
+    return run(args.input, options, port, static, args.quiet, args.open, inputs, args.diagnostics)
+
+
+def cmd_avatar_check(args) -> int:
+    from azeec.gltf.avatar_check import run   # lazy: numpy, after _one_thread_per_library()
+    return run(args)
+
+
+COMMANDS = {"avatar-check": cmd_avatar_check, "compile": cmd_compile, "check": cmd_check, "rules": cmd_rules,
+            "morphs": cmd_morphs, "plot": cmd_plot, "fmt": cmd_fmt, "view": cmd_view}

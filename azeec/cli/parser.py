@@ -1,0 +1,191 @@
+"""azeec's command line, as argparse reads it: the commands, their options, and the
+checks of option values (a usage error, exit 2, before anything is read)."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from azeec import __version__
+from azeec.base.diagnostics import codes as diag
+from azeec.base.diagnostics.render import FORMATS, as_json
+from azeec.base.limits import MAX_SAMPLE_FPS
+from azeec.cli import report
+
+EPILOG = ("Exit codes: 0 ok (warnings allowed), 1 errors in the input, 2 usage, 3 output not written,\n"
+          "  70 internal error (a bug in azeec)\n"
+          "`azeec COMMAND --help` lists a command's options; docs/diagnostics.md every diagnostic.")
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, whose usage errors are a JSON line too under `--diagnostics json`."""
+
+    def error(self, message: str):
+        if report.as_json_lines():
+            print(as_json(diag.usage(message=message)), file=sys.stderr)
+            self.exit(2)
+        super().error(message)
+
+
+def json_requested(argv: list[str]) -> bool:
+    """`--diagnostics json` anywhere in argv: known before argparse reads it, for its own errors."""
+    return any(a == "--diagnostics=json" or (a == "--diagnostics" and b == "json")
+               for a, b in zip(argv, [*argv[1:], ""]))
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 < value <= MAX_SAMPLE_FPS:
+        raise argparse.ArgumentTypeError(f"expected a positive number, at most {MAX_SAMPLE_FPS:g}, got {text!r}")
+    return value
+
+
+def _text(text: str) -> str:
+    """Text that can go into a UTF-8 file: bytes that are not UTF-8 arrive as surrogates."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise argparse.ArgumentTypeError(f"expected UTF-8 text, got {text!r}") from None
+    return text
+
+
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, 0 or more, got {text!r}")
+    return value
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port from 0 to 65535, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(
+        prog="azeec", description="Compile AZee descriptions of sign-language utterances into glTF 2.0 "
+        "facial animation.", epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"azeec {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    def source_options(p):
+        p.add_argument("--notation", choices=("auto", "functional", "vertical"), default="auto",
+                       help="AZee notation of the input (default: detected)")
+        p.add_argument("--lexicon", action="append", type=Path, default=[], metavar="FILE",
+                       help="extra lexicon of signs and durations (TOML); may repeat")
+        p.add_argument("--rules", action="append", type=Path, default=[], metavar="FILE",
+                       help="extra AZee rule definitions (.azee, like templates/); may repeat")
+        p.add_argument("--rest", type=_non_negative, default=0.5, metavar="SECONDS",
+                       help="neutral face before, between and after utterances (default 0.5)")
+        p.add_argument("-q", "--quiet", action="store_true", help="print errors only: no warnings, no summary")
+
+    def schedule_options(p):
+        p.add_argument("--link-gap", type=_non_negative, default=0.4, metavar="SECONDS",
+                       help="face blocks this close are linked apex to apex (default 0.4)")
+        p.add_argument("--combine", type=Path, metavar="TOML",
+                       help="combination policies instead of the built-in templates/combine.toml")
+        p.add_argument("--blinks", action="store_true",
+                       help="a natural blink between each two utterances (none during an eyes-closed rule)")
+
+    def profile_options(p):
+        p.add_argument("--profile", metavar="NAME", help="morph profile for the avatar's targets: azee, facs, "
+                       "arkit, vrm (default: detected for each mesh)")
+        p.add_argument("--profile-file", type=Path, metavar="TOML", help="your own morph profile (docs/avatars.md)")
+
+    def command(name, **kw):
+        p = sub.add_parser(name, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter, **kw)
+        p.add_argument("--diagnostics", choices=FORMATS, default="text",
+                       help="text (default): as a compiler prints them; json: one JSON object per line on the "
+                       "standard error (docs/diagnostics.md)")
+        return p
+
+    p = command("compile", help="compile an .azee file to a .glb animation")
+    p.add_argument("input", type=Path)
+    p.add_argument("-o", "--output", metavar="OUT", help="output .glb, or .gltf for one JSON file with the buffer "
+                   "embedded; a folder (existing, or ending in /) gets <input name>.glb (default: beside the input)")
+    p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
+                   help="linear (default): LINEAR keys placed where the curves need them, within 5e-4 of the "
+                   "scheduled weights, which every glTF importer plays as written; cubic: CUBICSPLINE keys, "
+                   "exact for cubic eases and fewer, for players known to honour their tangents (Blender's "
+                   "importer does not)")
+    p.add_argument("--sample", type=_positive, metavar="FPS",
+                   help="LINEAR keys at a fixed frame rate instead (not within 5e-4 between frames)")
+    p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
+                   "the built-in bust")
+    profile_options(p)
+    p.add_argument("--name", type=_text, default="utterance", help="animation name in the file (default: utterance)")
+    p.add_argument("--emit-score", metavar="JSON",
+                   help="also write the timed blocks and every morph's keys, traced to their rules (a folder gets "
+                   "<input name>.score.json)")
+    schedule_options(p)
+    source_options(p)
+
+    p = command("plot", help="draw each active morph's weight over time, with the blocks under it (needs matplotlib)")
+    p.add_argument("input", type=Path)
+    p.add_argument("-o", "--output", metavar="OUT", help="output .png; a folder (existing, or ending in /) gets "
+                   "<input name>.png (default: beside the input)")
+    schedule_options(p)
+    source_options(p)
+
+    p = command("check", help="report diagnostics only")
+    p.add_argument("inputs", type=Path, nargs="+")
+    schedule_options(p)
+    source_options(p)
+
+    p = command("avatar-check", help="which AZee morphs an avatar shows exactly, approximately or not")
+    p.add_argument("avatar", type=Path, help=".glb or .gltf")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    profile_options(p)
+
+    p = command("view", help="play the animation in a local page, with its score under it; reloads on save",
+                       description="Compile, then serve a page on 127.0.0.1 that plays the animation on the "
+                       "avatar with its score's blocks and curves under it, and recompiles whenever the input or "
+                       "a file it depends on is saved. Ctrl-C stops it.")
+    p.add_argument("input", type=Path)
+    p.add_argument("--port", type=_port, default=None, metavar="P",
+                   help="port on 127.0.0.1 (default 8130; 0 picks a free one)")
+    p.add_argument("--static", metavar="OUT.html",
+                   help="write one self-contained page (animation and score inside) instead of serving; a folder "
+                   "(existing, or ending in /) gets <input name>.html")
+    p.add_argument("--open", action="store_true", help="open the page in the default browser")
+    p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
+                   help="the keys, as compile: linear (default) or cubic (CUBICSPLINE)")
+    p.add_argument("--sample", type=_positive, metavar="FPS", help="LINEAR keys resampled at FPS, as compile")
+    p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
+                   "the built-in bust")
+    profile_options(p)
+    p.add_argument("--name", default="utterance", help="animation name in the file (default: utterance)")
+    schedule_options(p)
+    source_options(p)
+
+    p = command("rules", help="list the rules, their parameters and what they do")
+    p.add_argument("--check", action="store_true", help="check every rule (the built-in ones and --rules files), "
+                   "used or not, and report what is wrong; exit 1 on errors")
+    p.add_argument("--rules", action="append", type=Path, default=[], metavar="FILE",
+                   help="extra AZee rule definitions (.azee); may repeat")
+    p.add_argument("--lexicon", action="append", type=Path, default=[], metavar="FILE",
+                   help="extra lexicon of signs and durations (TOML); may repeat")
+    p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
+    command("morphs", help="list the morph set")
+
+    p = command("fmt", help="print an .azee file in the vertical or functional notation")
+    p.add_argument("input", type=Path)
+    p.add_argument("--to", choices=("vertical", "functional"), required=True, help="the notation to print")
+    p.add_argument("--notation", choices=("auto", "functional", "vertical"), default="auto",
+                   help="AZee notation of the input (default: detected)")
+    p.add_argument("-o", "--output", metavar="OUT", help="write here instead of the standard output; a folder "
+                   "(existing, or ending in /) gets <input name>.azee")
+    return parser
+
+
