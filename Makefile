@@ -9,7 +9,7 @@ BPY_PYTHON ?= python3.11
 BPY_VENV   ?= $(or $(AZEEC_BPY_VENV),$(or $(XDG_CACHE_HOME),$(HOME)/.cache)/azeec/venv-bpy-5.0.1)
 export AZEEC_BPY_VENV := $(BPY_VENV)
 
-.PHONY: help setup bytecode demo test js vendor view-shot bpy consumers examples avatar avatar-sheet sheet bench fuzz clean
+.PHONY: help setup bytecode demo test js vendor view-shot bpy consumers examples avatar avatar-sheet sheet bench bench-paired same-bytes fuzz clean
 
 help:   ## this list
 	@awk 'BEGIN {FS = ":.*## "} /^[a-z-]+:.*## / {printf "  make %-13s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
@@ -90,6 +90,14 @@ sheet: $(VENV)/.render-installed   ## each rule's apex (neutral, front, three-qu
 
 bench: setup   ## benchmarks: latency, scaling, output size, the Blender route (out/bench/)
 	$(PY) bench/run_all.py
+
+# Issue 16: this checkout against the commit the house step starts from (BASE=3e8f45a), or any other.
+BASE ?= 3e8f45a
+bench-paired: setup   ## benches of BASE (default 3e8f45a) and this checkout, run alternately: out/bench/paired.json
+	$(PY) bench/paired.py --base $(BASE)
+
+same-bytes: setup   ## same stdout, stderr, exit code and files as BASE (default 3e8f45a) on every example, mode and diagnostic
+	$(PY) bench/same_bytes.py --base $(BASE)
 
 fuzz: setup   ## a long fuzzing run (the test suite runs a short one): over 20,000 cases in all
 	@mkdir -p $(OUT)
