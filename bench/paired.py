@@ -20,6 +20,7 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -78,6 +79,7 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=3, help="runs per side, alternating (default 3)")
     ap.add_argument("--repeat", type=int, default=3, help="scaling.py --repeat: timed runs per N (default 3)")
     ap.add_argument("--keep", action="store_true", help="keep the temporary worktree and the runs' JSON")
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))     # killed: still remove the worktree
     a = ap.parse_args()
     started = time.perf_counter()
     work = Path(tempfile.mkdtemp(prefix="azeec-paired-"))

@@ -38,6 +38,7 @@ import os
 import re
 import resource
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -359,8 +360,10 @@ def first_difference(a: bytes, b: bytes) -> str:
                 f"head {b[at:at + 16].hex(' ')!r}")
     la, lb = ta.splitlines(), tb.splitlines()
     line = next((i for i, (x, y) in enumerate(zip(la, lb)) if x != y), min(len(la), len(lb)))
-    show = lambda ls: repr(ls[line][:200]) if line < len(ls) else "(no such line)"
-    return f"byte {at}, line {line + 1}: base {show(la)}\n      head {show(lb)}"
+    col = next((i for i, (x, y) in enumerate(zip(la[line], lb[line])) if x != y), 0) \
+        if line < min(len(la), len(lb)) else 0
+    show = lambda ls: repr(ls[line][max(0, col - 60):col + 100]) if line < len(ls) else "(no such line)"
+    return f"byte {at}, line {line + 1}, column {col + 1}: base {show(la)}\n      head {show(lb)}"
 
 
 def compare(base: tuple, head: tuple) -> list[str]:
@@ -403,6 +406,7 @@ def main() -> int:
     ap.add_argument("--base", default=BASE, help=f"base commit (default {BASE}, where the house step starts)")
     ap.add_argument("--base-dir", type=Path, help="a checkout of the base to use instead of a temporary worktree")
     ap.add_argument("--keep", action="store_true", help="keep the temporary worktree and work folder")
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))     # killed: still remove the worktree
     ap.add_argument("--jobs", type=int, default=2, help="cases run at once (default 2)")
     ap.add_argument("--python", default=sys.executable, help="interpreter for both sides (default: this one)")
     ap.add_argument("-k", dest="only", metavar="TEXT", help="only the cases whose family or name contains TEXT")
