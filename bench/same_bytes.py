@@ -440,17 +440,22 @@ def main() -> int:
               f"; plot skipped: {a.python} has no matplotlib"), flush=True)
         differing: list[tuple[int, list[str]]] = []
         outputs = 0
-        with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
-            futures = [pool.submit(run_case, i, c, sides, work, a.python) for i, c in enumerate(todo)]
+        pool = concurrent.futures.ThreadPoolExecutor(a.jobs)
+        futures = [pool.submit(run_case, i, c, sides, work, a.python) for i, c in enumerate(todo)]
+        try:
             for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
                 index, diffs, written = future.result()
                 outputs += written
                 if diffs:
                     differing.append((index, diffs))
                     families[todo[index].family][1] += 1
-                if done % 200 == 0:
+                    if len(differing) <= a.show:
+                        print(f"  differs: [{todo[index].family}] {todo[index].name}: {diffs[0][:160]}", flush=True)
+                if done % 100 == 0:
                     print(f"  {done}/{len(todo)} cases, {len(differing)} differing, "
                           f"{time.perf_counter() - started:.0f} s", flush=True)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)     # stopped: the cases not begun are dropped
         for shown, (index, diffs) in enumerate(sorted(differing)):
             if shown >= a.show:
                 print(f"... and {len(differing) - a.show} more differing cases")
