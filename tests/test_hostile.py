@@ -97,8 +97,10 @@ def test_a_fifo_output_is_written_in_place_or_refused_when_nobody_reads(tmp_path
                 break
             threading.Event().wait(0.05)
     finally:
-        if thread.is_alive():
-            with open(fifo, "wb"):
+        if thread.is_alive():   # a reader still waiting for a writer: release it (never block here)
+            try:
+                os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+            except OSError:     # ENXIO: it finished meanwhile
                 pass
         thread.join()
     assert status == 0, stderr
