@@ -483,7 +483,7 @@ def test_play_pause_speed_and_loop(tmp_path, page):
             # the playhead follows the wall clock times the speed, frame to frame (a pair of frames
             # more than a second apart, or across the loop, says nothing: measured again)
             rates = []
-            for _ in range(8):
+            for _ in range(40):    # a loaded machine drops frames: more tries, the same three measured
                 first = page.wait("() => window.azeecView.clock().time > 0 && window.azeecView.clock()")
                 later = page.wait("(n) => window.azeecView.clock().now > n && window.azeecView.clock()", first["now"])
                 if later["now"] - first["now"] < 900 and later["time"] > first["time"]:
