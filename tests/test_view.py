@@ -24,7 +24,7 @@ import pytest
 
 import jsbridge
 from azeec.compiler import Options, compile_file
-from azeec.diagnostics import CompileError, Sources, render
+from azeec.base.diagnostics import CompileError, Sources, render
 
 ROOT = Path(__file__).resolve().parent.parent
 SHOTS = ROOT / "out" / "view"
@@ -167,7 +167,7 @@ def server(tmp_path):
 
 
 def test_score_document_only_gains_fields():
-    from azeec.trace import score_doc
+    from azeec.pipeline.trace import score_doc
 
     sources = Sources()
     result = compile_file(ROOT / "examples" / "multi-vertical-side-info.azee", sources=sources, export=False)
@@ -195,7 +195,7 @@ def test_score_document_only_gains_fields():
 
 
 def test_score_document_renders_diagnostics_as_the_terminal():
-    from azeec.trace import score_doc
+    from azeec.pipeline.trace import score_doc
 
     sources = Sources()
     src = ROOT / "examples" / "big-threatening.azee"
@@ -483,7 +483,7 @@ def test_play_pause_speed_and_loop(tmp_path, page):
             # the playhead follows the wall clock times the speed, frame to frame (a pair of frames
             # more than a second apart, or across the loop, says nothing: measured again)
             rates = []
-            for _ in range(8):
+            for _ in range(40):    # a loaded machine drops frames: more tries, the same three measured
                 first = page.wait("() => window.azeecView.clock().time > 0 && window.azeecView.clock()")
                 later = page.wait("(n) => window.azeecView.clock().now > n && window.azeecView.clock()", first["now"])
                 if later["now"] - first["now"] < 900 and later["time"] > first["time"]:
