@@ -1,12 +1,31 @@
-"""The pipeline, stage by stage: parse -> resolve -> schedule -> keys -> export."""
+"""The pipeline, stage by stage: parse -> resolve -> schedule -> keys -> export.
+
+A library call leaves the interpreter as it found it (the collector, the recursion limit,
+the stack size; it never ends the process). The front ends run it through
+azeec.base.limits.run_deep (a deep stack, the collector paused); the command line also
+keeps the collector off and ends with os._exit (azeec.cli.app.run)."""
 from __future__ import annotations
 
 import contextlib
-import gc
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from azeec.base.diagnostics import CompileError, Diagnostic, Sources
+from azeec.base.diagnostics import CompileError, Diagnostic, Sources, Span, error
+from azeec.base.limits import MAX_PROFILE_BYTES, MAX_SAMPLES, read_text, text_read
+from azeec.data.library import load_library, set_combine
+from azeec.data.morphset import load_morphset
+from azeec.gltf.avatar import load_avatar
+from azeec.gltf.export import bind, export_glb, overflow_warnings, with_eye_looks
+from azeec.language.parse import parse
+from azeec.language.syntax import Module
+from azeec.pipeline.blinks import with_blinks
+from azeec.pipeline.joints import eye_morph_curves, find_rig, local_rotations, missing_bone_warnings
+from azeec.pipeline.keys import Keyframes, RotationKeys, bone_keys, cubic_keys, linear_keys, sampled_keys
+from azeec.pipeline.resolve import resolve
+from azeec.pipeline.schedule import DEFAULT_COMBINE, Timeline, schedule
+from azeec.pipeline.score import Score
 
 
 @dataclass(frozen=True)
@@ -26,131 +45,109 @@ class Options:
     blinks: bool = False              # a natural blink between each two utterances (--blinks)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Result:
-    module: object = None
-    score: object = None
-    timeline: object = None
-    keyframes: object = None
-    rotations: dict = field(default_factory=dict)   # bone -> keys.RotationKeys (head, neck, eye)
-    glb: bytes | None = None
-    diagnostics: list[Diagnostic] = field(default_factory=list)
+    """What each stage handed the next, and every warning on the way."""
+    module: Module                      # parse: the utterances as written
+    score: Score                        # resolve: timed blocks (with --blinks, the blinks too)
+    timeline: Timeline                  # schedule: a motion curve per morph (with the eyeLook* morphs, if any)
+    keyframes: Keyframes                # keys: the keys of every moving morph, as written to the file
+    rotations: dict[str, RotationKeys]  # keys: bone (head, neck, eye) -> its rotation keys
+    glb: bytes | None                   # export: the .glb file; None when compiled with export=False
+    diagnostics: tuple[Diagnostic, ...] = ()   # warnings and notes (errors raise CompileError)
 
 
-@contextlib.contextmanager
-def _collector_paused():
-    """A compile allocates hundreds of thousands of small objects that reference counting
-    frees and that form no cycles; the cyclic collector would only rescan them, over and
-    over (15 % of a 10,000-rule compile). It is paused for the compile and resumed after."""
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        # What the compile keeps goes straight to the oldest generation (freeze, then
-        # unfreeze), so resuming the collector does not start by rescanning all of it.
-        gc.freeze()
-        gc.unfreeze()
-        if was_enabled:
-            gc.enable()
+Clock = Callable[[str], AbstractContextManager]
+"""clock(stage) -> a context around that stage's work: bench/ times the stages through it."""
+
+
+def _untimed(stage: str) -> AbstractContextManager:
+    return contextlib.nullcontext()
 
 
 def compile_source(text: str, file: str, options: Options = Options(), sources: Sources | None = None,
-                   export: bool = True) -> Result:
-    """Run the pipeline; raises CompileError with every error found."""
-    with _collector_paused():
-        return _compile(text, file, options, sources, export)
-
-
-def _compile(text: str, file: str, options: Options, sources: Sources | None, export: bool) -> Result:
-    from azeec.data.library import load_library
-    from azeec.data.morphset import load_morphset
-    from azeec.language.parse import parse
-    from azeec.pipeline.resolve import resolve
-
+                   export: bool = True, clock: Clock = _untimed) -> Result:
+    """Run the pipeline; raises CompileError with every error found. `clock` is told
+    each stage as it runs (library, morphset, parse, resolve, schedule, keys, avatar
+    load, bind, export)."""
     sources = sources if sources is not None else Sources()
     sources.add(file, text)
-    result = Result()
     try:
-        library = load_library(list(options.lexicons), list(options.rules))
+        with clock("library"):
+            library = load_library(list(options.lexicons), list(options.rules))
     except CompileError as exc:   # quote the user's lexicon/rules lines under their errors, as they were read
-        from azeec.base.limits import text_read
         for path in (*options.lexicons, *options.rules):
             if any(d.span and d.span.file == str(path) for d in exc.diagnostics) and text_read(path) is not None:
                 sources.add(str(path), text_read(path))
         raise
     if options.combine is not None:
-        from azeec.data.library import set_combine
-        from azeec.base.limits import MAX_PROFILE_BYTES, read_text
         set_combine(library, read_text(options.combine, "combination file", MAX_PROFILE_BYTES), str(options.combine))
     for name, body in library.sources.items():
         sources.add(name, body)
-    morphset = load_morphset()
-    result.diagnostics += library.diagnostics
-    result.module = parse(text, file, options.notation)
-    if not result.module.utterances:
-        from azeec.base.diagnostics import Span, error
+    with clock("morphset"):
+        morphset = load_morphset()
+    diagnostics = list(library.diagnostics)
+    with clock("parse"):
+        module = parse(text, file, options.notation)
+    if not module.utterances:
         raise CompileError(error("E013", "nothing to animate: the file holds no utterance" +
                                  (" (only comments)" if text.strip() else " (it is empty)"), Span(file, 1, 1),
                                  hint="write an utterance, such as big-threatening(hot())"))
-    result.score = resolve(result.module, library, morphset, {file}, rest=options.rest)
-    result.diagnostics += result.score.diagnostics
+    with clock("resolve"):
+        score = resolve(module, library, morphset, {file}, rest=options.rest)
+    diagnostics += score.diagnostics
     if options.blinks:
-        from azeec.pipeline.blinks import with_blinks
-        result.score = with_blinks(result.score, [u.span for u in result.module.utterances])
-
-    from azeec.pipeline.keys import bone_keys, cubic_keys, linear_keys, sampled_keys
-    from azeec.pipeline.schedule import DEFAULT_COMBINE, schedule
+        score = with_blinks(score, [u.span for u in module.utterances])
 
     combine_file = str(options.combine) if options.combine is not None else DEFAULT_COMBINE
-    result.timeline = schedule(result.score, library, morphset, options.link_gap, combine_file)
-    result.diagnostics += result.timeline.diagnostics
+    with clock("schedule"):
+        timeline = schedule(score, library, morphset, options.link_gap, combine_file)
+    diagnostics += timeline.diagnostics
 
-    def keys_of(timeline):
-        if options.sample_fps:
-            return sampled_keys(timeline, options.sample_fps)
-        return cubic_keys(timeline) if options.interpolation == "cubic" else linear_keys(timeline)
+    def keys_of(timeline: Timeline) -> Keyframes:
+        with clock("keys"):
+            if options.sample_fps:
+                return sampled_keys(timeline, options.sample_fps)
+            return cubic_keys(timeline) if options.interpolation == "cubic" else linear_keys(timeline)
     if options.sample_fps:
-        _sampling_within_budget(result.timeline, options.sample_fps)
-    result.keyframes = keys_of(result.timeline)
-    result.rotations = bone_keys(result.timeline)
+        _sampling_within_budget(timeline, options.sample_fps)
+    keyframes = keys_of(timeline)
+    rotations = bone_keys(timeline)
+    glb = None
     if export:
-        from azeec.gltf.avatar import load_avatar
-        from azeec.gltf.export import bind, export_glb, overflow_warnings, with_eye_looks
-        from azeec.pipeline.joints import eye_morph_curves, find_rig, local_rotations, missing_bone_warnings
-
-        avatar = load_avatar(options.avatar)
-        curves = result.timeline.curves
+        with clock("avatar load"):
+            avatar = load_avatar(options.avatar)
+        curves = timeline.curves
 
         def uses(morph: str) -> list[str]:     # asked only for a morph the avatar lacks
             return list(dict.fromkeys(f"{c.rule} ({c.origin})" for c in curves[morph].sources()))
         found = find_rig(avatar.gltf, options.profile_file)
-        keyframes = result.keyframes
+        with_looks = keyframes
         if not found.bones.get("eye"):          # eyes by ARKit eyeLook* morphs, where there are any
-            looks = eye_morph_curves(result.timeline, [n for t in avatar.targets for n in t.names])
+            looks = eye_morph_curves(timeline, [n for t in avatar.targets for n in t.names])
             if looks:
                 found = replace(found, bones={**found.bones, "eye": ()})     # turned by morphs: no W304
-                both = replace(result.timeline, curves={**curves, **looks})
-                keyframes = keys_of(both)
-        bindings, problems = bind(avatar, keyframes, options.profile, options.profile_file, uses,
-                                  known=result.keyframes.morphs)
-        if keyframes is not result.keyframes:
-            bindings = with_eye_looks(avatar, keyframes, bindings, len(result.keyframes.morphs))
-            result.keyframes, result.timeline = keyframes, both     # traced like the morphs
-        result.diagnostics += problems
-        result.diagnostics += overflow_warnings(avatar, result.keyframes, bindings)
+                both = replace(timeline, curves={**curves, **looks})
+                with_looks = keys_of(both)
+        with clock("bind"):
+            bindings, problems = bind(avatar, with_looks, options.profile, options.profile_file, uses,
+                                      known=keyframes.morphs)
+        if with_looks is not keyframes:
+            bindings = with_eye_looks(avatar, with_looks, bindings, len(keyframes.morphs))
+            keyframes, timeline = with_looks, both     # traced like the morphs
+        diagnostics += problems
+        with clock("export"):
+            diagnostics += overflow_warnings(avatar, keyframes, bindings)
         turned = [(j.node, keys.times, local_rotations(j, keys.angles, found.facing))
-                  for bone, keys in result.rotations.items() for j in found.bones.get(bone, ())]
-        result.diagnostics += missing_bone_warnings(avatar.source, found, result.timeline)
-        result.glb = export_glb(avatar, result.keyframes, bindings, options.animation_name, turned)
-    return result
+                  for bone, keys in rotations.items() for j in found.bones.get(bone, ())]
+        diagnostics += missing_bone_warnings(avatar.source, found, timeline)
+        with clock("export"):
+            glb = export_glb(avatar, keyframes, bindings, options.animation_name, turned)
+    return Result(module, score, timeline, keyframes, rotations, glb, tuple(diagnostics))
 
 
-def _sampling_within_budget(timeline, fps: float) -> None:
+def _sampling_within_budget(timeline: Timeline, fps: float) -> None:
     """E116 before --sample builds its keys: a row of samples per moving morph."""
-    from azeec.base.diagnostics import error
-    from azeec.base.limits import MAX_SAMPLES
-
     samples = (timeline.duration * fps + 2) * max(1, len(timeline.curves))
     if samples > MAX_SAMPLES:
         raise CompileError(error(
@@ -160,7 +157,6 @@ def _sampling_within_budget(timeline, fps: float) -> None:
 
 
 def compile_file(path: Path, options: Options = Options(), sources: Sources | None = None,
-                 export: bool = True) -> Result:
-    from azeec.base.limits import read_text
-    text = read_text(path)
-    return compile_source(text, str(path), options, sources, export)
+                 export: bool = True, clock: Clock = _untimed) -> Result:
+    """compile_source on a user's file, read once (E301, E302, E008 when it cannot be)."""
+    return compile_source(read_text(path), str(path), options, sources, export, clock)

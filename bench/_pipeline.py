@@ -1,11 +1,12 @@
 """Shared helpers for the bench scripts (not a test module; never collected by pytest).
 
-`run_stages` calls azeec's stage functions in the order `azeec.compiler.compile_source`
-calls them, timing each one with perf_counter. `verify_stages` checks that the stage-by-stage
-run gives the same bytes as compile_source, so the split cannot silently drift from the compiler.
+`run_stages` runs `azeec.compiler.compile_source` with a clock that times each stage
+(perf_counter). `verify_stages` checks that the timed run gives the same bytes as an
+untimed one.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import statistics
@@ -69,89 +70,49 @@ def median(xs):
     return statistics.median(xs) if xs else None
 
 
-# (module, function, stage): the pipeline's stage functions, as compile_source calls them.
-STAGE_FUNCTIONS = (
-    ("azeec.data.library", "load_library", "library"),
-    ("azeec.language.parse", "_parser", "grammar build (Lark)"),
-    ("azeec.language.parse", "parse", "parse"),
-    ("azeec.data.morphset", "load_morphset", "morphset"),
-    ("azeec.pipeline.resolve", "resolve", "resolve"),
-    ("azeec.pipeline.schedule", "schedule", "schedule"),
-    ("azeec.pipeline.keys", "linear_keys", "keys"),
-    ("azeec.pipeline.keys", "cubic_keys", "keys"),
-    ("azeec.pipeline.keys", "sampled_keys", "keys"),
-    ("azeec.gltf.avatar", "load_avatar", "avatar load"),
-    ("azeec.gltf.export", "bind", "bind"),
-    ("azeec.gltf.export", "overflow_warnings", "export"),
-    ("azeec.gltf.export", "export_glb", "export"),
-)
+GRAMMAR = "parse > grammar build (Lark)"
 
 
-class StageTimer:
-    """Wraps the stage functions in place (and every azeec module's reference to them) so a
-    real compile_source run is split by stage. Time is exclusive: a stage called inside another
-    (templates parsed while loading the library) is keyed "outer > inner"."""
+class StageClock:
+    """compile_source's `clock`: the seconds each stage took. Time is exclusive: a stage
+    timed inside another is keyed "outer > inner" and taken out of the outer one."""
 
     def __init__(self):
-        import importlib
-        import sys as _sys
         self.times: dict[str, float] = {}
         self.stack: list[str] = []
-        self.patched = []
-        for module_name, attr, stage in STAGE_FUNCTIONS:
-            try:
-                module = importlib.import_module(module_name)
-            except ImportError:
-                continue
-            original = getattr(module, attr, None)
-            if original is None:
-                continue
-            wrapper = self._wrap(original, stage)
-            for mod in list(_sys.modules.values()):
-                if getattr(mod, "__name__", "").startswith("azeec") and mod.__dict__.get(attr) is original:
-                    mod.__dict__[attr] = wrapper
-                    self.patched.append((mod, attr, original))
 
-    def _wrap(self, fn, stage):
-        t = time.perf_counter
-
-        def wrapper(*args, **kwargs):
-            if self.stack and self.stack[-1].rsplit(" > ", 1)[-1] == stage:   # recursion into the same stage
-                return fn(*args, **kwargs)
-            key = f"{self.stack[-1]} > {stage}" if self.stack else stage
-            self.stack.append(key)
-            start = t()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                elapsed = t() - start
-                self.stack.pop()
-                self.times[key] = self.times.get(key, 0.0) + elapsed
-                if self.stack:                               # exclusive: take it out of the caller
-                    self.times[self.stack[-1]] = self.times.get(self.stack[-1], 0.0) - elapsed
-        wrapper.__wrapped__ = fn
-        return wrapper
-
-    def restore(self):
-        for mod, attr, original in reversed(self.patched):
-            mod.__dict__[attr] = original
-        self.patched.clear()
+    @contextlib.contextmanager
+    def __call__(self, stage: str):
+        key = f"{self.stack[-1]} > {stage}" if self.stack else stage
+        self.stack.append(key)
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            elapsed = time.perf_counter() - start
+            self.stack.pop()
+            self.times[key] = self.times.get(key, 0.0) + elapsed
+            if self.stack:
+                self.times[self.stack[-1]] -= elapsed
 
 
 def run_stages(text: str, file: str, options=None, output: Path | None = None) -> tuple[dict, dict]:
-    """One real compile_source run, split by stage; returns (seconds per stage, info).
-    "compile_source (rest)" is compile_source's own time outside the stage functions."""
-    from azeec.compiler import Options, compile_source
+    """One real compile_source run, split by stage, run as the command line runs it
+    (limits.run_deep); returns (seconds per stage, info).
+    The grammar's tables are built first, as the parse would build them the first time in a
+    process (GRAMMAR); "compile_source (rest)" is compile_source's own time outside the stages."""
+    from azeec.base.limits import run_deep
     from azeec.base.output import write_atomic
+    from azeec.compiler import Options, compile_source
+    from azeec.language.parse import detect_notation, parser
     options = options or Options()
-    timer = StageTimer()
-    try:
-        start = time.perf_counter()
-        result = compile_source(text, file, options)
-        total = time.perf_counter() - start
-    finally:
-        timer.restore()
-    times = dict(timer.times)
+    clock = StageClock()
+    start = time.perf_counter()
+    with clock(GRAMMAR):
+        parser(detect_notation(text) if options.notation == "auto" else options.notation)
+    result = run_deep(compile_source, text, file, options, clock=clock)   # as `azeec` runs it: collector paused
+    total = time.perf_counter() - start
+    times = dict(clock.times)
     times["compile_source (rest)"] = total - sum(times.values())
     if output is not None:
         start = time.perf_counter()

@@ -1,5 +1,5 @@
 """Child process for bench/latency.py: one fresh interpreter; times the imports, then one real
-compile_source run split by stage (bench/_pipeline.StageTimer), then the write. Prints one JSON
+compile_source run split by stage (bench/_pipeline.StageClock), then the write. Prints one JSON
 line. Not a test module."""
 import time
 

@@ -1,8 +1,12 @@
-"""Shared helpers: compile through the real CLI, read the file back."""
+"""Shared helpers: compile through the real CLI, read the file back. The test session has
+a cache of its own (docs/cache.md), unless the developer chose one with AZEEC_CACHE_DIR."""
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -11,6 +15,25 @@ from azeec.cli.app import main
 from azeec.dev.inspect import read_glb, weight_tracks
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+SESSION_CACHE: Path | None = None   # the session's own cache folder, when conftest made it
+
+
+def pytest_configure(config):
+    """Before any test (or a module it imports) reads the cache: a fresh folder for this
+    session, so a run neither reads nor fills the developer's ~/.cache/azeec. Child
+    processes (`python -m azeec`) inherit it through the environment."""
+    global SESSION_CACHE
+    if "AZEEC_CACHE_DIR" not in os.environ:
+        SESSION_CACHE = Path(tempfile.mkdtemp(prefix="azeec-cache-"))
+        os.environ["AZEEC_CACHE_DIR"] = str(SESSION_CACHE)
+
+
+def pytest_unconfigure(config):
+    if SESSION_CACHE is not None:
+        shutil.rmtree(SESSION_CACHE, ignore_errors=True)
+        os.environ.pop("AZEEC_CACHE_DIR", None)
 
 
 class Compiled:

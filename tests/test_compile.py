@@ -1,6 +1,8 @@
 """End to end: an .azee file becomes a valid .glb whose animation plays the rule."""
 from __future__ import annotations
 
+import ast
+
 import numpy as np
 import pytest
 
@@ -197,27 +199,74 @@ def test_clamping_warns_naming_the_rules(compile_azee, capsys):
     assert weights["AU16"] == pytest.approx(1.0)
 
 
-def test_a_compile_leaves_no_cycles_for_the_paused_collector():
-    """compile_source pauses the cyclic garbage collector; that is only safe while a
-    compile frees everything by reference counting, and the collector is resumed."""
+def test_the_library_api_leaves_the_interpreter_alone():
+    """compile_source is a library call: the collector (on or off, its thresholds, nothing
+    frozen), the recursion limit and the thread stack size are as the caller left them."""
     import gc
+    import sys
+    import threading
     from azeec.base.diagnostics import CompileError
+    source = "big-threatening(no-worries(hot()))\nwith-chaos(continuously(hot()))\n"
+    before = (gc.get_threshold(), sys.getrecursionlimit(), threading.stack_size())
+    gc.set_threshold(1234, 11, 12)
+    try:
+        for enabled in (True, False):
+            (gc.enable if enabled else gc.disable)()
+            assert compile_source(source, "u.azee").glb
+            with pytest.raises(CompileError):
+                compile_source("no-such-rule(hot())\n", "bad.azee")
+            assert gc.isenabled() is enabled
+            assert gc.get_threshold() == (1234, 11, 12) and gc.get_freeze_count() == 0
+            assert (sys.getrecursionlimit(), threading.stack_size()) == before[1:]
+    finally:
+        gc.enable()
+        gc.set_threshold(*before[0])
+
+
+def test_a_compile_leaves_no_cycles_for_the_paused_collector():
+    """The front ends (run_deep) pause the cyclic collector for a compile; that is only
+    safe while a compile frees everything by reference counting, and it is resumed after."""
+    import gc
+    from azeec.base.limits import run_deep
     source = "big-threatening(no-worries(hot()))\nwith-chaos(continuously(hot()))\nwith-worry(takes-a-while(hot()))\n"
     compile_source(source, "warm.azee")                 # library, grammar and avatar caches
     gc.collect()
-    assert gc.isenabled()
+    seen = []
+
+    def compile_paused():
+        seen.append(gc.isenabled())
+        return compile_source(source, "u.azee")
     for _ in range(3):
-        result = compile_source(source, "u.azee")
-        assert result.glb and gc.isenabled()
+        result = run_deep(compile_paused)
+        assert result.glb and seen[-1] is False and gc.isenabled()
         assert gc.get_freeze_count() == 0            # nothing left outside the collector's reach
     del result
     assert gc.collect() == 0
-    with pytest.raises(CompileError):
-        compile_source("no-such-rule(hot())\n", "bad.azee")
-    assert gc.isenabled()
     gc.disable()
     try:
-        compile_source(FUNCTIONAL, "u.azee", export=False)
+        run_deep(compile_paused)
         assert not gc.isenabled()                       # a caller's choice is kept
     finally:
         gc.enable()
+
+
+def test_no_process_trick_is_reachable_from_the_library_api():
+    """A fresh interpreter that compiles through azeec.compiler loads no module that ends
+    the process, turns the collector off or resizes the stack: those are the command
+    line's (azeec.cli.app.run) and the front ends' runner's (azeec.base.limits.run_deep)."""
+    import subprocess
+    import sys
+    probe = ("import sys; from azeec.compiler import compile_source; compile_source('hot()\\n', 'u.azee'); "
+             "print('\\n'.join(m.__file__ for n, m in sys.modules.items() if n.startswith('azeec')))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    files = done.stdout.split()
+    assert any(f.endswith("compiler.py") for f in files) and len(files) > 20
+    assert not any("/cli/" in f or "/view/" in f for f in files)
+    tricks = {"os._exit", "gc.disable", "gc.freeze", "sys.setrecursionlimit", "threading.stack_size", "run_deep"}
+    for path in files:
+        tree = ast.parse(open(path, encoding="utf-8").read())
+        own = {"run_deep", "_collector_paused"} if path.endswith("limits.py") else set()   # defined there
+        called = {ast.unparse(node.func) for top in tree.body if getattr(top, "name", None) not in own
+                  for node in ast.walk(top) if isinstance(node, ast.Call)}
+        assert not called & tricks, path

@@ -59,17 +59,6 @@ CORRECTIVES = {c.name: c.aus for c in load_morphset().correctives}
 SAMPLES = 801
 
 
-@pytest.fixture(autouse=True)
-def _library_once(monkeypatch):
-    """Parse the templates once for the whole file: compile_source loads the
-    library at every call, which would dominate the run time here."""
-    import azeec.data.library
-
-    def load(extra_lexicons=(), extra_rules=()):
-        return library() if not extra_lexicons and not extra_rules else load_library(extra_lexicons, extra_rules)
-    monkeypatch.setattr(azeec.data.library, "load_library", load)
-
-
 @functools.cache
 def compiled(source: str, export: bool = True):
     return compile_source(source, "u.azee", Options(), export=export)

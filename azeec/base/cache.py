@@ -1,7 +1,11 @@
-"""A small on-disk cache for work that depends only on shipped data (the
-parsed templates). Keys hash the exact inputs and azeec's version, so a stale
-entry is never used; any failure to read or write just means no cache.
-Set AZEEC_NO_CACHE=1 to turn it off, AZEEC_CACHE_DIR to move it.
+"""azeec's on-disk cache: work that depends only on its inputs' text (the parsed
+templates, the morph set, the profiles, the built-in bust's plan, the grammars' tables),
+done once and read back on later runs. docs/cache.md says where it lives and how to clear it.
+
+One key scheme (`entry`): a kind, then every input as a (label, text) pair, hashed with
+azeec's version, the Python version and azeec's own source, so a stale entry is never used;
+any failure to read or write just means no cache. Set AZEEC_NO_CACHE=1 to turn it off,
+AZEEC_CACHE_DIR to move it.
 
 Entries are pickles, and loading a pickle can run code: every entry carries an
 HMAC-SHA256 under a per-user key (`key`, 0600, in the 0700 folder, made on first
@@ -17,9 +21,13 @@ import pickle
 import stat
 import sys
 import tempfile
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TypeVar
 
 from azeec import __version__
+
+T = TypeVar("T")
 
 
 def folder() -> Path | None:
@@ -42,13 +50,37 @@ def _code_stamp() -> bytes:
     return digest.digest()
 
 
-def key(kind: str, *parts: str) -> str:
+Inputs = Iterable[tuple[str, str]]     # (label, text): what an entry was made from
+
+
+def entry(kind: str, inputs: Inputs) -> str:
+    """An entry's name: its kind, and a hash of everything it was made from. Each label and
+    text is length-prefixed, so no two different input lists hash alike."""
     digest = hashlib.sha256(f"{__version__}\0{sys.version_info[:2]}\0{kind}".encode())
     digest.update(_code_stamp())
-    for part in parts:
-        digest.update(part.encode("utf-8"))
-        digest.update(b"\0")
+    for label, text in inputs:
+        for part in (label.encode("utf-8"), text.encode("utf-8")):
+            digest.update(len(part).to_bytes(8, "little"))
+            digest.update(part)
     return f"{kind}-{digest.hexdigest()[:32]}"
+
+
+def cached(kind: str, inputs: Inputs, build: Callable[[], T], of_type: type) -> T:
+    """`build()`, or what it returned on an earlier run from the same inputs."""
+    name = entry(kind, inputs)
+    found = _load(name)
+    if isinstance(found, of_type):
+        return found
+    value = build()
+    _store(name, value)
+    return value
+
+
+def file_for(kind: str, inputs: Inputs, suffix: str) -> Path | None:
+    """Where a library that writes its own cache file (lark) keeps this entry: in the
+    private folder only, or None when the cache is off or not this user's alone."""
+    where = private_folder()
+    return where / f"{entry(kind, inputs)}{suffix}" if where is not None else None
 
 
 TAG = hashlib.sha256().digest_size
@@ -93,7 +125,8 @@ def _tag(secret: bytes, name: str, body: bytes) -> bytes:
     return hmac.new(secret, name.encode("utf-8") + b"\0" + body, hashlib.sha256).digest()
 
 
-def load(name: str):
+def _load(name: str):
+    """The entry's value, if this user's azeec wrote it (its tag verifies); else None."""
     where = folder()
     if where is None:
         return None
@@ -114,7 +147,8 @@ def load(name: str):
         return None
 
 
-def store(name: str, value) -> None:
+def _store(name: str, value) -> None:
+    """Write the entry whole (a temporary file, then a rename), tagged; drop older ones of its kind."""
     where = folder()
     if where is None:
         return

@@ -1,10 +1,12 @@
-"""Input limits, and a deep stack for the stages that recurse.
+"""Input limits, and how a front end runs a compile (`run_deep`).
 
 Every limit ends in a diagnostic, never a RecursionError or MemoryError
 traceback; docs/diagnostics.md ("Limits") lists them with measured costs.
 """
 from __future__ import annotations
 
+import contextlib
+import gc
 import sys
 import threading
 
@@ -24,16 +26,37 @@ STACK_BYTES = 512 * 1024 * 1024     # reserved address space; only touched pages
 HEADROOM_BYTES = 320 * 1024 * 1024
 
 
+@contextlib.contextmanager
+def _collector_paused():
+    """A compile allocates hundreds of thousands of small objects that reference counting
+    frees and that form no cycles; the cyclic collector would only rescan them, over and
+    over (15 % of a 10,000-rule compile). It is paused for the compile and resumed after."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        # What the compile keeps goes straight to the oldest generation (freeze, then
+        # unfreeze), so resuming the collector does not start by rescanning all of it.
+        gc.freeze()
+        gc.unfreeze()
+        if was_enabled:
+            gc.enable()
+
+
 def run_deep(fn, *args, **kwargs):
-    """fn(*args, **kwargs) in a thread with a stack deep enough for MAX_NESTING;
-    its result is returned and its exception re-raised here. Where the address
-    space is tight (ulimit -v) the stack shrinks, and the recursion limit with it,
-    down to the calling thread's own: deep inputs then end in E007, never a crash."""
+    """fn(*args, **kwargs) as a front end runs a compile (the command line, the view
+    server; never the library API, which leaves the interpreter alone): in a thread with
+    a stack deep enough for MAX_NESTING, the cyclic collector paused. Its result is
+    returned and its exception re-raised here. Where the address space is tight
+    (ulimit -v) the stack shrinks, and the recursion limit with it, down to the calling
+    thread's own: deep inputs then end in E007, never a crash."""
     outcome: dict[str, object] = {}
 
     def body():
         try:
-            outcome["value"] = fn(*args, **kwargs)
+            with _collector_paused():
+                outcome["value"] = fn(*args, **kwargs)
         except BaseException as exc:  # re-raised in the calling thread
             outcome["error"] = exc
 
@@ -56,7 +79,8 @@ def run_deep(fn, *args, **kwargs):
             threading.stack_size(previous)
     if worker is None:
         sys.setrecursionlimit(own_limit)
-        return fn(*args, **kwargs)
+        with _collector_paused():
+            return fn(*args, **kwargs)
     while worker.is_alive():
         worker.join(0.2)   # stays interruptible by Ctrl-C
     if "error" in outcome:

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from azeec.base import cache
 from azeec.data import vocab
 from azeec.language import syntax as ast
 from azeec.data.checker import DEFAULT_SIGN_DURATION, POINT_PARAMETERS, Checker
@@ -104,13 +105,11 @@ def _builtin_texts() -> dict[str, str]:
 def builtin_library() -> Library:
     """The templates shipped with azeec, parsed once and then read from a cache
     keyed by their exact text, so a compile does not re-parse them every run."""
-    from azeec.base import cache
-
     texts = _builtin_texts()
-    key = cache.key("library", *(f"{name}\0{text}" for name, text in sorted(texts.items())))
-    lib = cache.load(key)
-    if isinstance(lib, Library):
-        return lib
+    return cache.cached("library", sorted(texts.items()), lambda: _parse_builtin(texts), Library)
+
+
+def _parse_builtin(texts: dict[str, str]) -> Library:
     lib = Library(builtin_files=frozenset(texts))
     for name, text in texts.items():
         if name.endswith(".azee"):
@@ -120,7 +119,6 @@ def builtin_library() -> Library:
     check_rules(lib, sorted(lib.rules))
     set_combine(lib, texts["templates/combine.toml"], "templates/combine.toml")
     check_cycles(lib)
-    cache.store(key, lib)
     return lib
 
 

@@ -7,6 +7,7 @@ import itertools
 import re
 from dataclasses import dataclass, field
 
+from azeec.base import cache
 from azeec.base.diagnostics import CompileError, Span, error, nearest
 from azeec.base.resources import data
 
@@ -70,21 +71,18 @@ class MorphSet:
 @functools.cache
 def load_morphset(name: str = "azee94") -> MorphSet:
     """A shipped morph set: parsed once, then read from azeec's cache (keyed by its text)."""
-    from azeec.base import cache
-
     text = data("morphsets").joinpath(f"{name}.toml").read_text("utf-8")
     extra = data("morphsets").joinpath("correctives.toml")
     extra_text = extra.read_text("utf-8") if name == "azee94" and extra.is_file() else ""
-    key = cache.key(f"morphset-{name}", text, extra_text)
-    found = cache.load(key)
-    if isinstance(found, MorphSet):
-        return found
-    morphset = parse_morphset(text, f"morphsets/{name}.toml")
-    if extra_text:
-        morphset = dataclasses.replace(morphset, correctives=parse_correctives(
-            extra_text, "morphsets/correctives.toml", morphset))
-    cache.store(key, morphset)
-    return morphset
+
+    def build() -> MorphSet:
+        morphset = parse_morphset(text, f"morphsets/{name}.toml")
+        if extra_text:
+            morphset = dataclasses.replace(morphset, correctives=parse_correctives(
+                extra_text, "morphsets/correctives.toml", morphset))
+        return morphset
+    inputs = [(f"morphsets/{name}.toml", text), ("morphsets/correctives.toml", extra_text)]
+    return cache.cached(f"morphset-{name}", inputs, build, MorphSet)
 
 
 def parse_morphset(text: str, file: str) -> MorphSet:

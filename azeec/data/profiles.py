@@ -29,6 +29,7 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from azeec.base import cache
 from azeec.base.diagnostics import CompileError, error
 from azeec.base.limits import MAX_GAIN
 from azeec.data.morphset import MorphSet, load_morphset
@@ -119,27 +120,21 @@ def load_profile_file(path: Path, morphset: MorphSet | None = None) -> Profile:
     return parse_profile(text, str(path), morphset, user=True)
 
 
-def _morph_texts() -> tuple[str, str]:
-    """The files a profile's entries depend on: the morph set and its correctives."""
+def _shipped_texts() -> list[tuple[str, str]]:
+    """The files the shipped profiles' entries depend on: the morph set, its correctives,
+    and the profiles themselves, as (label, text) for azeec's cache."""
     folder = data("morphsets")
-    return tuple(folder.joinpath(f).read_text("utf-8") for f in ("azee94.toml", "correctives.toml"))
+    texts = [(f"morphsets/{f}", folder.joinpath(f).read_text("utf-8")) for f in ("azee94.toml", "correctives.toml")]
+    return texts + [(f"morphsets/profiles/{n}.toml", folder.joinpath("profiles", f"{n}.toml").read_text("utf-8"))
+                    for n in builtin_names()]
 
 
 def builtin_profiles(morphset: MorphSet | None = None) -> list[Profile]:
     """Every shipped profile, parsed once and then read from azeec's cache
     (keyed by the files' text)."""
-    from azeec.base import cache
-
     if morphset is not None:
         return [load_profile(n, morphset) for n in builtin_names()]
-    folder = data("morphsets").joinpath("profiles")
-    texts = [f"{n}\0" + folder.joinpath(f"{n}.toml").read_text("utf-8") for n in builtin_names()]
-    key = cache.key("profiles", *_morph_texts(), *texts)
-    profiles = cache.load(key)
-    if not isinstance(profiles, list):
-        profiles = [load_profile(n) for n in builtin_names()]
-        cache.store(key, profiles)
-    return profiles
+    return cache.cached("profiles", _shipped_texts(), lambda: [load_profile(n) for n in builtin_names()], list)
 
 
 PROFILE_KEYS = ("name", "title", "kind", "priority", "extends", "morph", "vocabulary", "separators", "sides",
@@ -406,20 +401,11 @@ def plan(avatar, profile: str | None = None, profile_file: Path | None = None,
     compile would cost a tenth of a one-sign run."""
     if profile_file is not None or morphset is not None:
         return _plan(avatar, profile, profile_file, morphset)
-    from azeec.base import cache
-
-    folder = data("morphsets").joinpath("profiles")
-    texts = [folder.joinpath(f"{n}.toml").read_text("utf-8") for n in builtin_names()]
     targets = [(t.node, t.mesh, tuple(t.names), _node_label(avatar, t)) for t in avatar.targets]
     expressions = sorted((k, tuple(map(tuple, v))) for k, v in (getattr(avatar, "expressions", {}) or {}).items())
-    key = cache.key("plan", *_morph_texts(), *texts,
-                    repr(profile), repr(targets), repr(expressions))
-    cached = cache.load(key)
-    if isinstance(cached, Plan):
-        return cached
-    made = _plan(avatar, profile, None, None)
-    cache.store(key, made)
-    return made
+    inputs = [*_shipped_texts(), ("--profile", repr(profile)), ("avatar targets", repr(targets)),
+              ("avatar expressions", repr(expressions))]
+    return cache.cached("plan", inputs, lambda: _plan(avatar, profile, None, None), Plan)
 
 
 def _plan(avatar, profile: str | None, profile_file: Path | None, morphset: MorphSet | None) -> Plan:

@@ -14,6 +14,7 @@ from lark import Lark, Token, Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 from lark.indenter import DedentError, Indenter
 
+from azeec.base import cache
 from azeec.language import syntax as ast
 from azeec.base.diagnostics import CompileError, Span, error
 from azeec.base.limits import MAX_NESTING
@@ -44,20 +45,18 @@ LEAVES = ("number", "string", "symbol", "ref", "bone", "site", "atom")
 
 
 @functools.cache
-def _parser(notation: str) -> tuple[Lark, "_Builder"]:
+def parser(notation: str) -> tuple[Lark, "_Builder"]:
     """The LALR parser and the builder it calls on each reduction. Its tables are cached
     beside the templates' (azeec.base.cache), keyed by the grammar's text, since building
     them costs more than a parse."""
-    from azeec.base import cache
-
     text = data("grammar").joinpath(f"{notation}.lark").read_text("utf-8")
     builder = _Functional() if notation == "functional" else _Vertical()
     options = dict(parser="lalr", maybe_placeholders=False, transformer=builder)
     if notation == "vertical":
         options["postlex"] = _AzeeIndenter()
-    folder = cache.private_folder()   # lark's cache is a pickle: only from a folder no one else writes
-    if folder is not None:
-        options["cache"] = str(folder / f"{cache.key('grammar-' + notation, text)}.lark")
+    where = cache.file_for(f"grammar-{notation}", [(f"grammar/{notation}.lark", text)], ".lark")
+    if where is not None:   # lark's cache is a pickle: only from a folder no one else writes
+        options["cache"] = str(where)
     try:
         parser = Lark(text, **options)
         if "cache" in options:
@@ -386,11 +385,11 @@ def _run(text: str, file: str, notation: str):
     _prescan(source, file)
     if notation == "vertical":
         _check_first_line(source, file)
-    parser, builder = _parser(notation)
+    lark, builder = parser(notation)
     try:
         with _PARSING:
             builder.file = file
-            return parser.parse(source)
+            return lark.parse(source)
     except UnexpectedInput as exc:
         raise CompileError(_syntax_error(exc, source, file, notation)) from None
     except DedentError as exc:

@@ -1,0 +1,68 @@
+"""azeec's on-disk cache (docs/cache.md): one key scheme, entries used only for the same
+inputs, the same bytes with or without it, and this test session's own folder."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import conftest
+from azeec.base import cache
+
+
+def test_an_entry_is_named_by_its_kind_and_every_input():
+    name = cache.entry("library", [("templates/a.azee", "x(y)"), ("templates/b.azee", "")])
+    kind, digest = name.rsplit("-", 1)
+    assert kind == "library" and len(digest) == 32 and digest.isalnum()
+    assert name == cache.entry("library", [("templates/a.azee", "x(y)"), ("templates/b.azee", "")])
+    others = [cache.entry("library", [("templates/a.azee", "x(y) "), ("templates/b.azee", "")]),   # a text
+              cache.entry("library", [("templates/c.azee", "x(y)"), ("templates/b.azee", "")]),    # a label
+              cache.entry("library", [("templates/a.azee", "x(y)")]),                              # one fewer
+              cache.entry("profiles", [("templates/a.azee", "x(y)"), ("templates/b.azee", "")]),   # the kind
+              cache.entry("library", [("templates/a.azeex(y)", ""), ("templates/b.azee", "")])]    # the boundary
+    assert len({name, *others}) == 1 + len(others)
+
+
+def test_cached_returns_the_stored_value_only_for_the_same_inputs(tmp_path, monkeypatch):
+    monkeypatch.setenv("AZEEC_CACHE_DIR", str(tmp_path / "c"))
+    built = []
+
+    def build(value):
+        return lambda: built.append(value) or {"value": value}
+    assert cache.cached("probe", [("in", "1")], build(1), dict) == {"value": 1}
+    assert cache.cached("probe", [("in", "1")], build(2), dict) == {"value": 1}       # read back
+    assert cache.cached("probe", [("in", "2")], build(3), dict) == {"value": 3}       # other inputs: built
+    assert built == [1, 3]
+    assert len(list((tmp_path / "c").glob("probe-*.pickle"))) == 1                   # one entry per kind
+    assert cache.cached("probe", [("in", "2")], build(4), list) == {"value": 4}       # not of the type: built
+    monkeypatch.setenv("AZEEC_NO_CACHE", "1")
+    assert cache.cached("probe", [("in", "2")], build(5), dict) == {"value": 5}       # off: always built
+    assert cache.file_for("grammar-functional", [("g", "x")], ".lark") is None
+    assert built == [1, 3, 4, 5]
+
+
+def test_this_test_session_has_a_cache_of_its_own(compile_azee):
+    if conftest.SESSION_CACHE is None:     # the developer chose one (AZEEC_CACHE_DIR): it is kept
+        assert os.environ["AZEEC_CACHE_DIR"] and cache.folder() == cache.Path(os.environ["AZEEC_CACHE_DIR"])
+        return
+    assert cache.folder() == conftest.SESSION_CACHE
+    assert compile_azee("big-threatening(hot())\n").code == 0
+    kinds = {p.name.rsplit("-", 1)[0] for p in conftest.SESSION_CACHE.iterdir() if p.suffix in (".pickle", ".lark")}
+    assert {"library", "morphset-azee94", "plan", "grammar-functional"} <= kinds
+
+
+def test_the_same_bytes_with_and_without_the_cache(tmp_path):
+    src = tmp_path / "u.azee"
+    src.write_text("big-threatening(no-worries(hot()))\nwith-chaos(continuously(hot()))\n", encoding="utf-8")
+    outputs = {}
+    for run, extra in (("cold", {"AZEEC_CACHE_DIR": str(tmp_path / "c")}), ("warm", {"AZEEC_CACHE_DIR": str(tmp_path / "c")}),
+                       ("off", {"AZEEC_NO_CACHE": "1"})):
+        out = tmp_path / f"{run}.glb"
+        done = subprocess.run([sys.executable, "-m", "azeec", "compile", str(src), "-o", str(out), "--emit-score",
+                               str(tmp_path / f"{run}.json")], env=dict(os.environ, **extra),
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        outputs[run] = (out.read_bytes(), (tmp_path / f"{run}.json").read_bytes(), done.stderr)
+    assert len(list((tmp_path / "c").glob("*.pickle"))) >= 3      # library, morph set, plan
+    assert outputs["cold"] == outputs["warm"] == outputs["off"]
+    assert len(outputs["cold"][0]) > 1000
