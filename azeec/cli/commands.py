@@ -21,7 +21,6 @@ from azeec.cli.report import fail, say
 from azeec.compiler import Options, compile_file
 from azeec.data.library import load_library
 from azeec.data.morphset import load_morphset
-from azeec.language.fmt import format_text
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE, EXIT_OUTPUT, EXIT_INTERNAL = 0, 1, 2, 3, 70
 
@@ -165,6 +164,8 @@ def _quote_user_files(sources: Sources, paths) -> None:
 
 
 def cmd_fmt(args) -> int:
+    from azeec.language.fmt import format_text   # lazy: compile has no use for it (4% of its import time, -X importtime)
+
     sources = Sources()
     output = output_path(args.output, args.input, ".azee") if args.output is not None else None
     if output is not None and same_file(args.input, output):

@@ -33,11 +33,15 @@ def json_requested(argv: list[str]) -> bool:
                for a, b in zip(argv, [*argv[1:], ""]))
 
 
-def _positive(text: str) -> float:
+def _number(text: str) -> float:
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def _positive(text: str) -> float:
+    value = _number(text)
     if not 0 < value <= MAX_SAMPLE_FPS:
         raise argparse.ArgumentTypeError(f"expected a positive number, at most {MAX_SAMPLE_FPS:g}, got {text!r}")
     return value
@@ -53,10 +57,7 @@ def _text(text: str) -> str:
 
 
 def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    value = _number(text)
     if not value >= 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"expected a number of seconds, 0 or more, got {text!r}")
     return value
