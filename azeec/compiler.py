@@ -99,21 +99,22 @@ def _compile(text: str, file: str, options: Options, sources: Sources | None, ex
         from azeec.pipeline.blinks import with_blinks
         result.score = with_blinks(result.score, [u.span for u in result.module.utterances])
 
-    from azeec.pipeline.keys import bone_keys, cubic_keys, linear_keys, sampled_keys
+    from azeec.pipeline.joint_keys import bone_keys
+    from azeec.pipeline.keys import KeyOptions, place_keys
     from azeec.pipeline.schedule import DEFAULT_COMBINE, schedule
 
     combine_file = str(options.combine) if options.combine is not None else DEFAULT_COMBINE
     result.timeline = schedule(result.score, library, morphset, options.link_gap, combine_file)
     result.diagnostics += result.timeline.diagnostics
 
+    key_options = KeyOptions(options.interpolation, options.sample_fps)
+
     def keys_of(timeline):
-        if options.sample_fps:
-            return sampled_keys(timeline, options.sample_fps)
-        return cubic_keys(timeline) if options.interpolation == "cubic" else linear_keys(timeline)
+        return place_keys(timeline, key_options)
     if options.sample_fps:
         _sampling_within_budget(result.timeline, options.sample_fps)
     result.keyframes = keys_of(result.timeline)
-    result.rotations = bone_keys(result.timeline)
+    result.rotations = bone_keys(result.timeline, key_options)
     if export:
         from azeec.gltf.avatar import load_avatar
         from azeec.gltf.export import bind, export_glb, overflow_warnings, with_eye_looks

@@ -12,8 +12,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from azeec.pipeline.combine import table_problems
 from azeec.pipeline.curves_reference import reference_of
+from azeec.pipeline.curves import MorphCurve
+from azeec.pipeline.ramps import Contribution, Envelope, Ramp
 from azeec.base.diagnostics import Span
+from azeec.data.combine import Combine
 from azeec.data.library import builtin_library
 from azeec.data.morphset import load_morphset
 from azeec.pipeline.schedule import schedule
@@ -21,12 +25,13 @@ from azeec.data.constraints import MorphConstraint, Motion
 from azeec.pipeline.score import Block, Score
 
 CASES = int(os.environ.get("AZEEC_CURVE_CASES", "1000"))
-# The test run's cases are the same every run (a long run, AZEEC_CURVE_CASES=N, draws new ones):
-# a long run found one point where a one-sided slope under max with an antagonist differs
-# by 1.8e-5 per second (the values agree); it is open, and slopes are held to 1e-4 per second,
-# which no key or tangent azeec writes can show, while values are held to 1e-9.
+# The test run's cases are the same every run (a long run, AZEEC_CURVE_CASES=N, draws new ones).
+# Values and slopes are both held to 1e-9 (per second for slopes). A long run once found a
+# one-sided slope 1.8e-5/s apart under an antagonist: the reference zeroed the slope just past
+# a zero crossing of the morph's own net, taking the probe's artefact for a clamp below
+# neutral; the reference was wrong and is mended (RefCurve.eval).
 DERANDOMIZE = "AZEEC_CURVE_CASES" not in os.environ
-SLOPE_TOLERANCE = 1e-4
+SLOPE_TOLERANCE = 1e-9
 # Morphs with antagonists (AU12/AU15, AU2/AU4, AU5/AU43, AU34/AU35) and one without (AU1).
 MORPHS = ("AU12", "AU15", "AU2", "AU4", "AU5", "AU43", "AU34", "AU35", "AU1")
 # Head and eye channels (degrees, signed, no antagonist): weights up to +-DEGREES, past their ranges.
@@ -62,8 +67,7 @@ def scheduled(draw):
     face = draw(st.lists(blocks(), min_size=1, max_size=8))
     library = copy.copy(LIBRARY)
     policy = draw(st.sampled_from(["sum", "max", "priority"]))
-    library.combine = {"default": policy, "morphs": {}, "groups": {},
-                       "priority": {r: float(draw(st.integers(0, 2))) for r in RULES}}
+    library.combine = Combine(policy, priority={r: float(draw(st.integers(0, 2))) for r in RULES})
     score = Score(tuple(sorted(face, key=lambda b: (b.start, b.end, b.label))), max(b.end for b in face) + 0.5)
     return schedule(score, library, MORPHSET, draw(st.sampled_from([-1.0, 0.4, 1.0])))
 
@@ -83,6 +87,8 @@ def test_fast_curves_agree_with_the_reference(timeline, seed):
     for morph, curve in {**timeline.curves, **timeline.joints}.items():
         if hasattr(curve, "factors"):
             assert curve.aus == tuple(CORRECTIVES[morph])
+        for c in curve.sources():      # what the fast sum (RampTable) assumes of every envelope
+            assert not table_problems(c.envelope), (morph, c.rule, table_problems(c.envelope))
         ref = reference_of(curve)
         t = probe_times(curve, rng)
         for side in (1.0, -1.0):
@@ -128,3 +134,34 @@ def test_reference_is_not_the_fast_path_by_construction():
     assert ref.eval(1.0)[0] == pytest.approx(curve.value([1.0])[0]) == pytest.approx(0.6)
     broken = type(ref)(tuple(type(c)(c.ramps, c.weight) for c in ref.own[:0]))
     assert broken.eval(1.0)[0] == 0.0
+
+
+def test_the_ramp_table_invariants_can_fail():
+    """table_problems finds each broken invariant (the property test relies on it)."""
+    assert not table_problems(Envelope((Ramp(0.0, 1.0, 0.0, 0.5), Ramp(2.0, 3.0, 0.5, 0.0))))
+    assert table_problems(Envelope((Ramp(0.0, 1.0, 0.1, 0.5), Ramp(2.0, 3.0, 0.5, 0.0))))    # not from neutral
+    assert table_problems(Envelope((Ramp(0.0, 1.0, 0.0, 0.5), Ramp(2.0, 3.0, 0.4, 0.0))))    # a jump
+    assert table_problems(Envelope((Ramp(0.0, 2.5, 0.0, 0.5), Ramp(2.0, 3.0, 0.5, 0.0))))    # overlapping ramps
+    assert table_problems(Envelope((Ramp(1.0, 0.5, 0.0, 0.5), Ramp(2.0, 3.0, 0.5, 0.0))))    # backwards
+
+
+@pytest.mark.parametrize("policy", ["sum", "max"])
+def test_just_past_a_zero_crossing_of_its_own_net_the_slope_is_the_antagonists(policy):
+    """AU15's own net (a raise and a stronger pull) crosses zero at c while AU12's pull, its
+    deficit, has just begun. Just right of c, seen from the left, AU15 is the deficit alone:
+    its slope is the deficit's, not 0 (the reference once read the probe's artefact as a clamp)."""
+    def contribution(w, a, b, c, d, rule):
+        return Contribution(Envelope((Ramp(a, b, 0.0, w), Ramp(c, d, w, 0.0))), w, rule, "o", rule)
+    own = (contribution(0.5, 0.0, 1.0, 2.0, 3.0, "r1"), contribution(-0.8, 0.5, 1.5, 2.5, 3.5, "r2"))
+    lo, hi = 0.6, 1.5
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if MorphCurve("AU15", own, policy=policy).raw([mid])[0][0] > 0 else (lo, mid)
+    crossing = 0.5 * (lo + hi)
+    deficit = contribution(-0.4, crossing - 5e-6, crossing + 1.0, 2.5, 3.0, "r3")
+    curve = MorphCurve("AU15", own, "AU12", (deficit,), 0.0, 1.0, policy)
+    t = crossing + 1.5e-6
+    value, slope = curve.eval([t], -1.0)
+    expect = -deficit.envelope.eval(np.array([t]), -1.0)[1][0]
+    assert slope[0] == pytest.approx(expect, rel=1e-9) and 1e-5 < expect < 3e-5
+    assert reference_of(curve).eval(t, -1.0) == pytest.approx((value[0], slope[0]), rel=1e-9, abs=1e-12)

@@ -147,13 +147,13 @@ def test_e305_plot_without_matplotlib(tmp_path, monkeypatch):
 
 
 def test_e401_and_e405_malformed_builtin_data():
-    from azeec.data.library import Library, _add_motions
+    from azeec.data.motions import read_motions
     from azeec.data.morphset import parse_morphset
     with pytest.raises(CompileError) as info:
         parse_morphset("[[morph]]\nid = 'AU1'\n", "morphsets/x.toml")
     assert info.value.diagnostics[0].code == "E401"
     with pytest.raises(CompileError) as info:
-        _add_motions(Library(), "[motion.default]\nkind = 'wobble'\n", "templates/motion.toml")
+        read_motions("[motion.default]\nkind = 'wobble'\n", "templates/motion.toml")
     assert info.value.diagnostics[0].code == "E405"
 
 

@@ -14,8 +14,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from azeec.dev.inspect import read_glb, weight_tracks
 from azeec.compiler import Options, compile_source
-from azeec.pipeline.curves import EASES, POLICIES, Contribution, Envelope, MorphCurve, Ramp
+from azeec.pipeline.bends import kinks
+from azeec.data.combine import POLICIES
+from azeec.pipeline.curves import MorphCurve
+from azeec.pipeline.ramps import EASES, Contribution, Envelope, Ramp
 from azeec.pipeline.keys import LINEAR_TOLERANCE, linear_keys
 from azeec.pipeline.schedule import Timeline
 from conftest import ROOT
@@ -117,7 +121,6 @@ def utterances(draw):
 @given(utterances(), st.sampled_from([0.0, 0.4]))
 def test_the_written_file_stays_within_tolerance_on_random_scores(source, link_gap):
     """What a player reads from the .glb (every target of the avatar), against the scheduler."""
-    from azeec.dev.inspect import read_glb, weight_tracks
     result = compile_source(source, "u.azee", Options(link_gap=link_gap))
     doc, blob = read_glb(result.glb)
     (track,) = weight_tracks(doc, blob)
@@ -138,7 +141,7 @@ def greedy_count(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> int
     """A plain reference: from each key, the farthest next key (to 1e-6 s) whose chords stay
     within tolerance of every curve on 400 points, keys on every knot and kink."""
     curves = list(timeline.curves.values())
-    edges = sorted({0.0, timeline.duration, *(float(F32(k)) for c in curves for k in c.knots() + c.kinks(c.knots()))})
+    edges = sorted({0.0, timeline.duration, *(float(F32(k)) for c in curves for k in c.knots() + kinks(c, c.knots()))})
 
     def fits(a, b):
         t = np.linspace(a, b, 400)

@@ -91,7 +91,7 @@ def face_blocks(score):
 
 
 def envelope_kind(block) -> bool:
-    return library().motions[block.motion.template].get("kind", "envelope") == "envelope"
+    return library().motions[block.motion.template].kind == "envelope"
 
 
 def apex(source: str):

@@ -4,11 +4,25 @@ from __future__ import annotations
 
 import json
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import jsbridge
+from conftest import run_cli
+from azeec.base.diagnostics import CompileError
+from azeec.cli.app import main
+from azeec.data.combine import Combine, read_combine
+from azeec.data.library import builtin_library
+from azeec.data.morphset import load_morphset
+from azeec.data.motions import MotionTemplate, read_motions
+from azeec.pipeline.bends import kinks
+from azeec.pipeline.curves import MorphCurve
+from azeec.pipeline.keys import TOLERANCE, cubic_keys, curve_keys
+from azeec.pipeline.ramps import Contribution, Envelope, Ramp
+from azeec.pipeline.schedule import Timeline
 from azeec.compiler import Options, compile_source
 
 # Two face blocks on AU12: B starts GAP seconds after A ends.
@@ -206,7 +220,6 @@ def test_priority_policy_masks_the_lower_rule(user_rules, tmp_path):
 
 
 def test_bad_combine_file_is_a_diagnostic(tmp_path):
-    from azeec.base.diagnostics import CompileError
     policy = combine_file(tmp_path, 'default = "average"\n')
     with pytest.raises(CompileError) as caught:
         compiled("no-worries(hot())", combine=policy)
@@ -222,7 +235,6 @@ def worst_difference(seen: dict, timeline, times) -> float:
     """The largest gap between three.js's morph influences and the scheduled weights; every
     time asked for must come back with every morph of the set (a viewer returning nothing
     fails here, not silently)."""
-    from azeec.data.morphset import load_morphset
     worst, compared = 0.0, 0
     assert [s["time"] for s in seen["samples"]] == pytest.approx(times)
     for sample in seen["samples"]:
@@ -237,7 +249,6 @@ def worst_difference(seen: dict, timeline, times) -> float:
 
 @pytest.mark.parametrize("interpolation", ["linear", "cubic"])
 def test_the_file_matches_the_curves_in_three_js(tmp_path, interpolation):
-    from azeec.cli.app import main
     src = tmp_path / "u.azee"
     src.write_text(SOURCE)
     out = tmp_path / "u.glb"
@@ -250,7 +261,6 @@ def test_the_file_matches_the_curves_in_three_js(tmp_path, interpolation):
 
 
 def test_linear_file_matches_the_curves_at_its_samples_in_three_js(tmp_path):
-    from azeec.cli.app import main
     src = tmp_path / "u.azee"
     src.write_text(SOURCE)
     out = tmp_path / "u.glb"
@@ -284,7 +294,6 @@ def test_flat_stretches_carry_no_keys():
 # -- traceability and plot ---------------------------------------------------
 
 def test_emit_score_traces_every_key_to_its_rule(tmp_path):
-    from azeec.cli.app import main
     src = tmp_path / "u.azee"
     src.write_text("no-worries(hot())\n")
     score = tmp_path / "score.json"
@@ -304,7 +313,6 @@ def test_emit_score_traces_every_key_to_its_rule(tmp_path):
 
 def test_plot_draws_a_png(tmp_path):
     pytest.importorskip("matplotlib")
-    from conftest import run_cli
     src = tmp_path / "u.azee"
     src.write_text("big-threatening(hot())\n")
     out = tmp_path / "curves.png"
@@ -351,7 +359,6 @@ def test_negative_weight_without_antagonist_warns():
 
 
 def test_tiny_period_is_refused():
-    from azeec.base.diagnostics import CompileError
     with pytest.raises(CompileError) as caught:
         compiled("sync('A, key(1, 'motion, 'oscillate, 'period, 1e-9, cstr(morph('AU34, .5))))")
     assert caught.value.diagnostics[0].code == "E109"
@@ -364,7 +371,6 @@ def test_tiny_period_is_refused():
     ('[priority]\nno-worries = nan\n', "finite"),
 ])
 def test_combine_file_mistakes_are_diagnosed(tmp_path, text, needle):
-    from azeec.base.diagnostics import CompileError
     with pytest.raises(CompileError) as caught:
         compiled("no-worries(hot())", combine=combine_file(tmp_path, text))
     (d,) = caught.value.diagnostics
@@ -372,8 +378,6 @@ def test_combine_file_mistakes_are_diagnosed(tmp_path, text, needle):
 
 
 def test_combine_file_accepts_aliases():
-    import tempfile
-    from pathlib import Path
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "c.toml"
         path.write_text('[group.g]\npolicy = "max"\nmorphs = ["smile"]\n')
@@ -386,7 +390,6 @@ def test_combine_file_accepts_aliases():
     ("sync('S, hot(), 'A, key(1, cstr(morph('AU12, .5))), 'start, 'S:start, 'start, 'S:end)", "timed twice"),
 ])
 def test_a_timing_given_twice_is_an_error(source, needle):
-    from azeec.base.diagnostics import CompileError
     with pytest.raises(CompileError) as caught:
         compiled(source)
     assert caught.value.diagnostics[0].code == "E109" and needle in caught.value.diagnostics[0].message
@@ -395,7 +398,6 @@ def test_a_timing_given_twice_is_an_error(source, needle):
 # -- key fitting ---------------------------------------------------------------
 
 def test_cubic_eases_are_keyed_at_their_knots_only():
-    from azeec.pipeline.keys import curve_keys
     curve = compiled(TWO_BLOCKS.format(gap=2.0), rest=1.0).timeline.curves["AU12"]
     keys = curve_keys(curve)
     knots = np.unique(np.asarray(curve.knots(), dtype=np.float32).astype(float))
@@ -407,7 +409,6 @@ def test_cubic_eases_are_keyed_at_their_knots_only():
 
 
 def test_sine_eases_are_subdivided_to_the_tolerance():
-    from azeec.pipeline.keys import TOLERANCE, curve_keys
     source = "sync('A, key(2, 'motion, 'sine, cstr(morph('AU12, .8))))"
     curve = compiled(source).timeline.curves["AU12"]
     keys = curve_keys(curve)
@@ -420,7 +421,6 @@ def test_sine_eases_are_subdivided_to_the_tolerance():
 def test_keys_shared_with_other_morphs_leave_each_curve_unchanged(compile_azee):
     """All morphs of a node share one sampler, so every curve gets keys at the others'
     times; those keys split its own segments without changing them."""
-    from azeec.pipeline.keys import curve_keys
     out = compile_azee(SOURCE, "--interpolation", "cubic")
     track = out.track()
     timeline = compile_source(SOURCE, "u.azee", export=False).timeline
@@ -442,7 +442,6 @@ def test_keys_shared_with_other_morphs_leave_each_curve_unchanged(compile_azee):
 def test_keys_follow_bends_between_knots(case, user_rules, tmp_path):
     """Where a sum reaches the clamp, a net weight crosses zero, or (max) one rule
     overtakes another, the curve bends between knots: that bend is found and keyed."""
-    from azeec.pipeline.keys import TOLERANCE, curve_keys
     if case == "clamp":
         result, morph = compiled("brows-up(brows-up(hot()))", rules=(user_rules,)), "AU2"
     elif case == "max":
@@ -453,7 +452,7 @@ def test_keys_follow_bends_between_knots(case, user_rules, tmp_path):
         result, morph = compiled(source), "AU12"
     curve = result.timeline.curves[morph]
     knots = curve.knots()
-    bends = curve.kinks(knots)
+    bends = kinks(curve, knots)
     assert bends and all(knots[0] < b < knots[-1] for b in bends)
     keys = curve_keys(curve)
     assert all(np.min(np.abs(keys.times - b)) < 1e-6 for b in bends)
@@ -464,9 +463,6 @@ def test_keys_follow_bends_between_knots(case, user_rules, tmp_path):
 def test_a_curve_rests_before_its_first_key_even_after_a_step():
     """A curve that starts with a step holds its resting value, not the step's, at the
     keys other curves put before it."""
-    from azeec.pipeline.curves import Contribution, Envelope, MorphCurve, Ramp
-    from azeec.pipeline.keys import cubic_keys
-    from azeec.pipeline.schedule import Timeline
 
     def contribution(ramps, weight):
         return Contribution(Envelope(tuple(Ramp(*r) for r in ramps)), weight, "r", "o", "b")
@@ -480,10 +476,32 @@ def test_a_curve_rests_before_its_first_key_even_after_a_step():
 
 def test_tangents_carry_no_rounding_noise():
     """Slopes of a few 1e-16 are rounding, not motion: stored as 0 so flat stretches stay flat."""
-    from azeec.pipeline.curves import Contribution, Envelope, MorphCurve, Ramp
-    from azeec.pipeline.keys import curve_keys
     ramps = (Ramp(0.2, 1.06, 0, -0.97, "quintic"), Ramp(1.12, 2.01, -0.97, 0, "quintic"))
     curve = MorphCurve("AU43", (Contribution(Envelope(ramps), -0.97, "r", "o", "b"),), policy="max")
     keys = curve_keys(curve)
     for m in (keys.in_tangents, keys.out_tangents):
         assert np.all((m == 0) | (np.abs(m) >= 1e-12))
+
+
+def test_motion_templates_are_read_once_into_types_with_one_set_of_defaults():
+    """A template's missing keys take MotionTemplate's defaults (the onset is 0.25 s for every
+    kind); a table or key the reader does not know is an error, not passed over."""
+    motions = read_motions("[motion.x]\nkind = 'alternate'\nperiod = 1\n", "templates/motion.toml")
+    assert motions["x"] == MotionTemplate(kind="alternate", period=1.0)
+    assert (motions["x"].onset, motions["x"].offset, motions["x"].max_share, motions["x"].link) == (0.25, 0.25, 0.4, True)
+    assert builtin_library().motions["alternate"].onset == 0.15        # the shipped file gives its own
+    for text, key, line in (("[settings]\nlink_gap = 0.4\n", "settings", 1), ("[motion.x]\nonsett = 0.2\n", "onsett", 2)):
+        with pytest.raises(CompileError) as info:
+            read_motions(text, "templates/motion.toml")
+        (problem,) = info.value.diagnostics
+        assert problem.code == "E405" and f"unknown key '{key}'" in problem.message, problem.message
+        assert problem.span.line == line
+
+
+def test_combination_policies_are_read_into_a_type():
+    combine = read_combine('default = "max"\n[group.g]\npolicy = "priority"\nmorphs = ["AU12"]\n'
+                           '[priority]\nr1 = 2\n', "c.toml", {"r1": None})
+    assert combine == Combine("max", {"AU12": "priority"}, {"AU12": "g"}, {"r1": 2.0})
+    assert (combine.policy("AU12"), combine.policy("AU4")) == ("priority", "max")
+    assert (combine.priority_of("r1"), combine.priority_of("r2")) == (2.0, 0.0)
+    assert Combine().policy("AU12") == "sum"

@@ -1,5 +1,6 @@
 """The rule library: AZee definitions (templates/*.azee), the lexicon of
-lexical signs (templates/lexicon.toml) and motion templates (templates/motion.toml).
+lexical signs (templates/lexicon.toml), motion templates (templates/motion.toml, read
+by motions.py) and combination policies (templates/combine.toml, read by combine.py).
 
 All of it is data a linguist edits; this module reads it and checks every rule
 once, when it loads (checker.py), used or not.
@@ -7,15 +8,20 @@ once, when it loads (checker.py), used or not.
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from azeec.data import vocab
+from azeec.base import cache
+from azeec.base.limits import read_text
+from azeec.data import nodes as n
 from azeec.language import syntax as ast
 from azeec.data.checker import DEFAULT_SIGN_DURATION, POINT_PARAMETERS, Checker
-from azeec.base.diagnostics import CompileError, Diagnostic, Span, did_you_mean, error, fold, warning
+from azeec.base.diagnostics import CompileError, Diagnostic, Span, error, fold, warning
+from azeec.data.combine import Combine, read_combine
+from azeec.data.morphset import load_morphset
+from azeec.data.motions import MotionTemplate, read_motions
 from azeec.data.nodes import Call, Param, Rule, RuleParam, SPACE_POINTS
+from azeec.data.tomlfile import key_span, line_of, parse_toml, unknown_keys
 from azeec.language.parse import parse_definitions
 from azeec.language.syntax import NATIVE_OPERATORS
 from azeec.base.resources import data, data_files
@@ -37,9 +43,8 @@ class Library:
     signs: dict[str, Sign] = field(default_factory=dict)
     folded: dict[str, str] = field(default_factory=dict)    # fold(gloss) -> gloss
     atoms: dict[str, str] = field(default_factory=dict)     # atom (nb-5) -> gloss (five)
-    motions: dict[str, dict] = field(default_factory=dict)
-    combine: dict = field(default_factory=dict)
-    settings: dict[str, float] = field(default_factory=dict)
+    motions: dict[str, MotionTemplate] = field(default_factory=dict)
+    combine: Combine = field(default_factory=Combine)
     sources: dict[str, str] = field(default_factory=dict)
     builtin_files: frozenset[str] = frozenset()
     diagnostics: list[Diagnostic] = field(default_factory=list)   # warnings found while loading
@@ -104,8 +109,6 @@ def _builtin_texts() -> dict[str, str]:
 def builtin_library() -> Library:
     """The templates shipped with azeec, parsed once and then read from a cache
     keyed by their exact text, so a compile does not re-parse them every run."""
-    from azeec.base import cache
-
     texts = _builtin_texts()
     key = cache.key("library", *(f"{name}\0{text}" for name, text in sorted(texts.items())))
     lib = cache.load(key)
@@ -116,7 +119,8 @@ def builtin_library() -> Library:
         if name.endswith(".azee"):
             _add_rules(lib, text, name)
     _add_signs(lib, texts["templates/lexicon.toml"], "templates/lexicon.toml")
-    _add_motions(lib, texts["templates/motion.toml"], "templates/motion.toml")
+    lib.sources["templates/motion.toml"] = texts["templates/motion.toml"]
+    lib.motions = read_motions(texts["templates/motion.toml"], "templates/motion.toml")
     check_rules(lib, sorted(lib.rules))
     set_combine(lib, texts["templates/combine.toml"], "templates/combine.toml")
     check_cycles(lib)
@@ -125,7 +129,6 @@ def builtin_library() -> Library:
 
 
 def read_user_file(path: Path) -> str:
-    from azeec.base.limits import read_text
     return read_text(path)
 
 
@@ -188,8 +191,6 @@ def _rule(definition: ast.Definition, group: str) -> Rule:
 def check_rules(lib: Library, names: list[str]) -> None:
     """Check the named rules' bodies into nodes (checker.py); every error found is
     raised, the warnings are kept in lib.diagnostics. Aliases are marked."""
-    from azeec.data.morphset import load_morphset
-
     checker = Checker(lib, load_morphset())
     for name in names:
         lib.rules[name] = checker.rule(lib.rules[name])
@@ -215,56 +216,13 @@ def _alias_of(rule: Rule, lib: Library) -> str | None:
     return None
 
 
-def _toml(text: str, file: str, code: str = "E403") -> dict:
-    import tomllib   # the shipped templates come parsed, from the cache
-
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        line = getattr(exc, "lineno", None)
-        col = getattr(exc, "colno", None)
-        if line is None:   # Python < 3.14: the position is only in the message
-            import re
-            found = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
-            line, col = (int(found[1]), int(found[2])) if found else (1, 1)
-        raise CompileError(error(code, f"malformed TOML: {str(exc).split(' (at')[0]}", Span(file, line, col))) from None
-
-
-def key_span(text: str, file: str, key: str, table: str | None = None) -> Span:
-    """Where a TOML key is written: `key = ...` under [table] (or before any table), or the
-    header of table `key` itself ([key], [key.sub], [table.key])."""
-    import re
-    full = key if table is None else f"{table}.{key}"
-    current = None
-    for number, line in enumerate(text.splitlines(), 1):
-        header = re.match(r"\s*\[\[?\s*([^\]]+?)\s*\]", line)
-        if header:
-            current = header[1].replace('"', "")
-            if current == full or current.startswith(full + "."):
-                return Span(file, number, line.index("[") + 1)
-            continue
-        written = re.match(r'\s*("?)([^"=\s]+)\1\s*=', line)
-        if written and written[2] == key and current == table:
-            return Span(file, number, written.start(1) + 1)
-    return Span(file, 1, 1)
-
-
-def unknown_keys(doc: dict, allowed, text: str, file: str, code: str, what: str,
-                 table: str | None = None) -> list[Diagnostic]:
-    """An error for each key of `doc` (the top of a TOML file, or one of its tables) that
-    azeec would otherwise ignore: a misspelt key must not pass in silence."""
-    return [error(code, f"unknown key {key!r} in {what}", key_span(text, file, key, table),
-                  hint=did_you_mean(key, allowed) or "expected " + ", ".join(sorted(allowed)))
-            for key in doc if key not in allowed]
-
-
 def _add_signs(lib: Library, text: str, file: str) -> None:
     """`[signs]` with `gloss = seconds` or `gloss = {duration = s, meaning = "..."}`, and
     `[atoms]` with `"nb-5" = "five"` (the sign a dotted atom stands for). A gloss
     replaces an earlier file's gloss with the same folded spelling; two in one file
     that fold together are reported (W104)."""
     lib.sources[file] = text
-    doc = _toml(text, file)
+    doc = parse_toml(text, file)
     problems = unknown_keys(doc, ("signs", "atoms"), text, file, "E403",
                             "a lexicon (its tables are [signs] and [atoms])")
     if "signs" not in doc and "atoms" not in doc:
@@ -284,7 +242,7 @@ def _add_signs(lib: Library, text: str, file: str) -> None:
             meaning = str(entry.get("meaning", ""))
             entry = entry.get("duration")
         if isinstance(entry, bool) or not isinstance(entry, (int, float)) or not 0 < entry <= 60:
-            line = _line_of(lines, gloss)
+            line = line_of(lines, gloss)
             column = len(lines[line - 1]) - len(lines[line - 1].lstrip()) + 1 if lines else 1
             problems.append(error("E403", f"sign {gloss!r} needs a duration in seconds between 0 and 60",
                                   Span(file, line, column), hint=f"write {gloss} = 0.8"))
@@ -293,7 +251,7 @@ def _add_signs(lib: Library, text: str, file: str) -> None:
         if key in mine:
             lib.diagnostics.append(warning(
                 "W104", f"the glosses {mine[key]} and {gloss} are the same once case and accents are folded "
-                f"({key}): a lookup of any other spelling finds {gloss}", Span(file, _line_of(lines, gloss), 1),
+                f"({key}): a lookup of any other spelling finds {gloss}", Span(file, line_of(lines, gloss), 1),
                 hint="give one of them another gloss, or keep one entry"))
         mine[key] = gloss
         earlier = lib.folded.get(key)
@@ -304,100 +262,25 @@ def _add_signs(lib: Library, text: str, file: str) -> None:
     atoms = doc.get("atoms", {})
     if not isinstance(atoms, dict) or not all(isinstance(v, str) for v in atoms.values()):
         problems.append(error("E403", "[atoms] maps dotted atoms to glosses, e.g. \"nb-5\" = \"five\"",
-                              Span(file, _line_of(lines, "[atoms]"), 1)))
+                              Span(file, line_of(lines, "[atoms]"), 1)))
     else:
         for atom, gloss in atoms.items():
             if lib.sign(gloss) is None:
                 problems.append(error("E403", f"atom .{atom} stands for {gloss}, which is not a sign of the lexicon",
-                                      Span(file, _line_of(lines, f'"{atom}"'), 1)))
+                                      Span(file, line_of(lines, f'"{atom}"'), 1)))
             lib.atoms[atom] = gloss
     if problems:
         raise CompileError(problems)
 
 
-def _line_of(lines: list[str], key: str) -> int:
-    for number, line in enumerate(lines, 1):
-        if line.strip().startswith((key, f'"{key}"')):
-            return number
-    return 1
-
-
-def _add_motions(lib: Library, text: str, file: str) -> None:
-    lib.sources[file] = text
-    doc = _toml(text, file)
-    lib.settings.update({k: float(v) for k, v in doc.get("settings", {}).items()})
-
-    lines = text.splitlines()
-    for name, template in doc.get("motion", {}).items():
-        problem = vocab.check_template(name, template) if isinstance(template, dict) else f"motion.{name} must be a table"
-        if problem:
-            raise CompileError(error("E405", problem, Span(file, _line_of(lines, f"[motion.{name}]"), 1)))
-        lib.motions[name] = dict(template)
-
-
 def set_combine(lib: Library, text: str, file: str) -> None:
     """The combination policies (templates/combine.toml, or --combine FILE)."""
-
     lib.sources[file] = text
-    doc = _toml(text, file, "E404")
-    lines = text.splitlines()
-    problems = unknown_keys(doc, ("default", "group", "priority"), text, file, "E404", "a combination file")
-    policies = {"default": doc.get("default", "sum")}
-    groups = doc.get("group", {})
-    if not isinstance(groups, dict):
-        raise CompileError(error("E404", "[group.NAME] tables expected", Span(file, 1, 1)))
-    for name, group in groups.items():
-        if isinstance(group, dict):
-            problems += unknown_keys(group, ("policy", "morphs"), text, file, "E404", f"[group.{name}]",
-                                     f"group.{name}")
-    if problems:
-        raise CompileError(problems)
-    for name, group in groups.items():
-        where = Span(file, _line_of(lines, f"[group.{name}]"), 1)
-        if not isinstance(group, dict) or not isinstance(group.get("morphs"), list):
-            raise CompileError(error("E404", f"group {name} needs a list of morphs", where))
-        policies[f"group:{name}"] = group.get("policy", "sum")
-    for key, policy in policies.items():
-        if policy not in vocab.POLICIES:
-            raise CompileError(error("E404", f"unknown combination policy {policy!r} for {key.replace('group:', '')}",
-                                     Span(file, _line_of(lines, "default") if key == "default" else 1, 1),
-                                     hint=f"expected one of {', '.join(vocab.POLICIES)}"))
-    from azeec.data.morphset import load_morphset
-
-    morphset = load_morphset()
-    by_morph: dict[str, str] = {}
-    for name, group in groups.items():
-        where = Span(file, _line_of(lines, f"[group.{name}]"), 1)
-        for written in group["morphs"]:
-            morph = morphset.canonical(written) if isinstance(written, str) else None
-            if morph is None:
-                close = morphset.suggestions(written) if isinstance(written, str) else []
-                raise CompileError(error("E404", f"group {name} lists {written!r}, which is not a morph", where,
-                                         hint=("did you mean " + " or ".join(close) + "?") if close
-                                         else "`azeec morphs` lists the morph ids"))
-            if morph in by_morph:
-                raise CompileError(error("E404", f"morph {morph} is in two groups ({by_morph[morph]}, {name})",
-                                         where))
-            by_morph[morph] = name
-    priority = doc.get("priority", {})
-    if not isinstance(priority, dict) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in priority.values()):
-        raise CompileError(error("E404", "[priority] maps rule names to finite numbers",
-                                 Span(file, _line_of(lines, "[priority]"), 1)))
-    for rule in priority:
-        if rule not in lib.rules:
-            raise CompileError(error("E404", f"[priority] names {rule}, which is not a rule",
-                                     Span(file, _line_of(lines, rule), 1),
-                                     hint=did_you_mean(rule, lib.rules) or "`azeec rules` lists the rules"))
-    lib.combine = {"default": policies["default"],
-                   "morphs": {m: policies[f"group:{g}"] for m, g in by_morph.items()},
-                   "groups": by_morph, "priority": {k: float(v) for k, v in priority.items()}}
+    lib.combine = read_combine(text, file, lib.rules)
 
 
 def references(node) -> set[str]:
     """Rules applied anywhere inside a checked node (iteratively: bodies may be deep)."""
-    from azeec.data import nodes as n
-
     found: set[str] = set()
     stack = [node]
     while stack:

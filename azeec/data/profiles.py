@@ -159,7 +159,7 @@ def parse_profile(text: str, source: str, morphset: MorphSet | None = None, user
     except tomllib.TOMLDecodeError as exc:
         raise bad(f"not valid TOML: {exc}") from None
     if user:
-        from azeec.data.library import unknown_keys
+        from azeec.data.tomlfile import unknown_keys
         problems = unknown_keys(doc, PROFILE_KEYS, text, source, "E312", "a profile")
         if problems:
             raise CompileError([replace(d, hint=f"{d.hint}; see docs/avatars.md for the profile format")

@@ -1,10 +1,10 @@
 """A small reference evaluator of the scheduled curves, one time at a time.
 
-curves.py is built for speed: ramp tables, cumulative sums, clusters, bounds
-that skip work. This module says what those curves *are*, in plain Python
-floats, straight from the definitions, so a property test can hold the fast
-path to it (tests/test_curves_reference.py) and the fast path can change
-without fear. Nothing here is used to compile.
+The curve core (ramps, combine, curves, corrective) is built for speed: ramp
+tables, cumulative sums, clusters, bounds that skip work. This module says what
+those curves *are*, in plain Python floats, straight from the definitions, so a
+property test can hold the fast path to it (tests/test_curves_reference.py) and
+the fast path can change without fear. Nothing here is used to compile.
 
 Definitions, at a time t seen from one side (side +1: just after t, -1: just
 before), every "just beside" being t + side * EPS:
@@ -18,7 +18,8 @@ before), every "just beside" being t + side * EPS:
   the levels above leave, one minus the presence of their strongest member;
 - a morph with an antagonist keeps only a positive net of its own, and takes
   the antagonist's negative net (its deficit) as a raise;
-- the result is clamped to the morph's range, its slope 0 where it is clamped;
+- the result is clamped to the morph's range, its slope 0 where it is clamped
+  (a morph with an antagonist only at the top: below neutral is the antagonist's);
 - a corrective is the product of its AUs' (clamped) values, its slope by the
   product rule.
 """
@@ -27,7 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-EPS = 1e-6
+EPS = 1e-6   # the fast core's probe (pipeline/tolerances.py), written out: this module stands alone
 
 
 def _ease(name: str, s: float) -> tuple[float, float]:
@@ -164,7 +165,11 @@ class RefCurve:
     def eval(self, t: float, side: float = 1.0) -> tuple[float, float]:
         value, slope = self.raw(t, side)
         beside = self.raw(t + side * EPS, side)[0]
-        if beside > self.high or beside < self.low:
+        # A morph with an antagonist never rests on its lower bound: its own net below
+        # neutral goes to the antagonist. (Just beside a zero crossing of its own net,
+        # raw(t + side * EPS) keeps a negative own value the probe EPS further still
+        # sees as positive: that is no clamp, and the slope there is the deficit's.)
+        if beside > self.high or (beside < self.low and not self.has_antagonist):
             slope = 0.0
         return min(max(value, self.low), self.high), slope
 

@@ -10,14 +10,19 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from azeec.base.diagnostics import CompileError, Diagnostic, error, warning
+from azeec.base.limits import MAX_PROFILE_BYTES, read_text
 from azeec.base.resources import data
 from azeec.data.constraints import ManualConstraint, MorphConstraint
+from azeec.pipeline.curves import MorphCurve
+from azeec.pipeline.ramps import Contribution, Envelope, Ramp
 
 AXES = ("yaw", "pitch", "roll")
 BONES = ("head", "neck", "eye")
@@ -187,10 +192,6 @@ def find_rig(gltf: dict, profile_file=None) -> Rig:
     morphsets/joints.toml that finds a head or an eye."""
     nodes = gltf.get("nodes") or []
     if profile_file is not None:
-        import tomllib
-        from pathlib import Path
-
-        from azeec.base.limits import MAX_PROFILE_BYTES, read_text
         try:    # read as every input is (regular, size-limited, never waiting on a FIFO)
             doc = tomllib.loads(read_text(profile_file, "profile file", MAX_PROFILE_BYTES)).get("joints")
         except (CompileError, tomllib.TOMLDecodeError):
@@ -229,7 +230,6 @@ def _names(nodes) -> dict[str, int]:
 
 
 def _find(gltf: dict, spec: dict) -> dict[str, list[tuple[int, str, float]]]:
-    import re
     nodes = gltf.get("nodes") or []
     found: dict[str, list[tuple[int, str, float]]] = {}
     if spec.get("humanoid"):
@@ -332,8 +332,6 @@ def eye_morph_curves(timeline, target_names) -> dict:
     """Where the avatar has no eye joints but ARKit eyeLook* targets: one weight curve per
     target, the eye channel's contributions scaled by 1/degrees (negated for the other
     direction) and clamped to [0, 1], so the curve is the turn's share in that direction."""
-    from azeec.pipeline.curves import Contribution, Envelope, MorphCurve, Ramp
-
     spec = load_joints().eye_morphs
     names = set(target_names)
     out = {}

@@ -21,17 +21,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from azeec.pipeline.curves import MorphCurve, hermite, sorted_unique
+from azeec.pipeline.bends import CELLS, bending, cubic_between, cubic_peak, kinks
+from azeec.pipeline.curves import MorphCurve
+from azeec.pipeline.ramps import hermite, sorted_unique
 from azeec.pipeline.schedule import Timeline
 
 TOLERANCE = 1e-4            # CUBICSPLINE: how far a Hermite segment may stray from its curve
 LINEAR_TOLERANCE = 5e-4     # LINEAR: how far a segment may stray; viewers are checked at 1e-3
+ROTATION_TOLERANCE = 0.2    # degrees: a joint's LINEAR keys follow its channels this closely
 MAX_DEPTH = 12
-_PROBES = np.linspace(0.0, 1.0, 9)[1:-1]
-_CELLS = 16                 # cells per interval in which a curve's bending is bounded
-_SPREAD = 1.5               # f'' strays from the grid's lines by at most this many of its second differences
+PROBES = np.linspace(0.0, 1.0, 9)[1:-1]
 _ROUNDING = 2.0 ** -24      # float32 rounding of a stored weight (at most 1)
 _ROUNDS = 24                # at most this many rounds of adding keys where a segment is off
+
+
+@dataclass(frozen=True)
+class KeyOptions:
+    """How keys are placed: the one value the compiler hands to keys (--interpolation,
+    --sample) and the tolerances, with their defaults."""
+    interpolation: str = "linear"        # "linear": adaptive LINEAR keys; "cubic": CUBICSPLINE
+    sample_fps: float | None = None      # LINEAR keys resampled at a frame rate instead
+    tolerance: float = TOLERANCE
+    linear_tolerance: float = LINEAR_TOLERANCE
+    rotation_tolerance: float = ROTATION_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -96,7 +108,7 @@ def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
     a level in one vectorised evaluation). Every key's value and one-sided slopes
     come from the evaluations the fitting made."""
     knots = curve.knots()
-    edges = sorted_unique(np.concatenate([knots, curve.kinks(knots)]).astype(np.float32).astype(np.float64))
+    edges = sorted_unique(np.concatenate([knots, kinks(curve, knots)]).astype(np.float32).astype(np.float64))
     keys = [edges]
     a, b = edges[:-1], edges[1:]
     starts, ends = [], []          # (times, values, slopes) seen from the right and from the left
@@ -108,10 +120,10 @@ def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
         starts.append((a, va, sa))
         ends.append((b, vb, sb))
         bad = np.zeros(len(a), dtype=bool)
-        check = np.flatnonzero(~curve.cubic_between(a, b) & (b - a >= 1e-4))
+        check = np.flatnonzero(~cubic_between(curve, a, b) & (b - a >= 1e-4))
         if len(check):
             ca, cb = a[check, None], b[check, None]
-            probe = ca + (cb - ca) * _PROBES[None, :]
+            probe = ca + (cb - ca) * PROBES[None, :]
             exact = curve.value(probe.reshape(-1)).reshape(probe.shape)
             fitted = hermite(probe, ca, cb, va[check, None], vb[check, None], sa[check, None], sb[check, None])
             bad[check] = np.max(np.abs(fitted - exact), axis=1) > tolerance
@@ -144,6 +156,15 @@ def _on_times(times: np.ndarray, seen, curve: MorphCurve, side: float):
     return value, slope
 
 
+def place_keys(timeline: Timeline, options: KeyOptions = KeyOptions()) -> Keyframes:
+    """The morph keys of a timeline, placed as the options say."""
+    if options.sample_fps:
+        return sampled_keys(timeline, options.sample_fps)
+    if options.interpolation == "cubic":
+        return cubic_keys(timeline, options.tolerance)
+    return linear_keys(timeline, options.linear_tolerance)
+
+
 def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
     morphs = tuple(timeline.curves)
     own = [curve_keys(curve, tolerance) for curve in timeline.curves.values()]
@@ -156,7 +177,7 @@ def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
         values[j], outs[j] = keys.at(t, mine)
         ins[j] = outs[j]
         ins[j, mine] = keys.in_tangents          # slopes break only at a curve's own keys
-    keep = _changing(values, ins, outs)
+    keep = changing(values, ins, outs)
     return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32), values[:, keep], ins[:, keep], outs[:, keep])
 
 
@@ -172,7 +193,7 @@ def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
         curve = timeline.curves[morph]
         inside = curve.support(t)          # neutral (0) everywhere else
         values[j, inside] = curve.value(t[inside])
-    keep = _changing(values)
+    keep = changing(values)
     values = values[:, keep]
     zeros = np.zeros_like(values)
     return Keyframes("LINEAR", morphs, t[keep].astype(np.float32), values, zeros, zeros)
@@ -194,15 +215,15 @@ def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> Keyf
     parts = [np.array([0.0, timeline.duration])]
     for curve in curves:
         knots = curve.knots()
-        parts += [np.asarray(knots, dtype=float), np.asarray(curve.kinks(knots), dtype=float)]
+        parts += [np.asarray(knots, dtype=float), np.asarray(kinks(curve, knots), dtype=float)]
     edges = _f32_times(np.concatenate(parts))
     a, b = edges[:-1], edges[1:]
-    envelope, bends = _bending(curves, a, b)           # |f''| at most, per interval and grid point
+    envelope, bends = bending(curves, a, b)           # |f''| at most, per interval and grid point
     root = np.sqrt(envelope / (8.0 * tolerance))
     # segments each cell needs: the integral of sqrt(|f''| / (8 tolerance)), |f''| linear across the cell
     r0, r1 = root[:, :-1], root[:, 1:]
     mass = (2.0 / 3.0) * (r0 * r0 + r0 * r1 + r1 * r1) / np.where(r0 + r1 > 0, r0 + r1, 1.0)
-    mass *= ((b - a) / _CELLS)[:, None]
+    mass *= ((b - a) / CELLS)[:, None]
     total = mass.sum(axis=1)
     count = np.maximum(1, np.ceil(total - 1e-9)).astype(np.int64)   # segments per interval
     # no more segments than float32 has times in the interval (about 1 ms apart after 2.3 hours)
@@ -224,7 +245,7 @@ def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> Keyf
     for j, curve in enumerate(curves):
         inside = curve.support(t)
         values[j, inside] = curve.value(t[inside])
-    keep = _changing(values)
+    keep = changing(values)
     values = values[:, keep]
     zeros = np.broadcast_to(np.float32(0.0), values.shape)
     return Keyframes("LINEAR", morphs, t[keep].astype(np.float32), values, zeros, zeros)
@@ -233,44 +254,6 @@ def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> Keyf
 def _f32_times(t: np.ndarray) -> np.ndarray:
     """Sorted distinct times as the file stores them (float32), held in float64."""
     return sorted_unique(np.asarray(t, dtype=float).astype(np.float32).astype(np.float64))
-
-
-@dataclass(frozen=True)
-class _Bend:
-    """Where one curve bends: the intervals (rows), its f'' at each grid point there
-    (signed, per second squared), and how far f'' may stray from the lines between grid
-    points (and their extrapolation to the interval's ends), per row."""
-    rows: np.ndarray
-    f2: np.ndarray        # (rows, grid points)
-    spread: np.ndarray    # (rows,)
-
-
-def _bending(curves, a: np.ndarray, b: np.ndarray):
-    """Each curve's f'' on a grid of every interval where it bends, from central second
-    differences (the interval's ends extrapolated), and their envelope: per interval and
-    grid point, the largest |f''|. Inside an interval f'' is smooth on the interval's scale,
-    as every ramp under way spans it whole: the lines between grid points, the second
-    differences and the extrapolation miss it by about its own second differences on the
-    grid, which `_SPREAD` times the largest bounds. Where the curve is a cubic polynomial
-    (a plain sum of cubic and linear eases) f'' is linear and that is 0. A curve moves on
-    part of the timeline only, and is straight on much of that (holds, linear eases), where
-    it needs no keys."""
-    envelope = np.zeros((len(a), _CELLS + 1))
-    bends = []
-    u = np.linspace(0.0, 1.0, _CELLS + 1)
-    for curve in curves:
-        rows = np.flatnonzero(curve.support(0.5 * (a + b)))
-        grid = a[rows, None] + (b - a)[rows, None] * u
-        v = curve.value(grid.reshape(-1)).reshape(grid.shape)
-        d2 = v[:, :-2] - 2.0 * v[:, 1:-1] + v[:, 2:]
-        curved = np.abs(d2).max(axis=1, initial=0.0) > 1e-12
-        rows, d2 = rows[curved], d2[curved]
-        f2 = d2 * (((b - a)[rows] / _CELLS) ** -2)[:, None]                 # at the inner grid points
-        spread = _SPREAD * np.abs(f2[:, :-2] - 2.0 * f2[:, 1:-1] + f2[:, 2:]).max(axis=1, initial=0.0)
-        f2 = np.concatenate([2 * f2[:, :1] - f2[:, 1:2], f2, 2 * f2[:, -1:] - f2[:, -2:-1]], axis=1)
-        envelope[rows] = np.maximum(envelope[rows], np.abs(f2) + spread[:, None])
-        bends.append(_Bend(rows, f2, spread))
-    return envelope, bends
 
 
 def _spread(mass, total, count, a, b, rows) -> dict[int, np.ndarray]:
@@ -286,12 +269,12 @@ def _spread(mass, total, count, a, b, rows) -> dict[int, np.ndarray]:
     step = np.arange(int((n - 1).sum())) - np.repeat(np.cumsum(n - 1) - (n - 1), n - 1) + 1
     level = total[rows][which] * step / n[which]
     flat = np.cumsum(cells.reshape(-1))                  # one running sum over the rows, in order
-    first = np.concatenate(([0.0], flat[_CELLS - 1:-1:_CELLS]))[which]
-    cell = np.clip(np.searchsorted(flat, first + level, "left") - which * _CELLS, 0, _CELLS - 1)
+    first = np.concatenate(([0.0], flat[CELLS - 1:-1:CELLS]))[which]
+    cell = np.clip(np.searchsorted(flat, first + level, "left") - which * CELLS, 0, CELLS - 1)
     before = np.where(cell > 0, cum[which, np.maximum(cell - 1, 0)], 0.0)
     inside = cells[which, cell]
     frac = np.clip((level - before) / np.where(inside > 0, inside, 1.0), 0.0, 1.0)
-    t = a[rows][which] + (cell + frac) * (b - a)[rows][which] / _CELLS
+    t = a[rows][which] + (cell + frac) * (b - a)[rows][which] / CELLS
     bounds = np.searchsorted(which, np.arange(len(rows) + 1))
     return {int(i): t[bounds[k]:bounds[k + 1]] for k, i in enumerate(rows)}
 
@@ -315,8 +298,8 @@ def _worst_segments(bends, a, b, inner, rows) -> np.ndarray:
     which, t = which[distinct], t[distinct]
     segment = which[1:] == which[:-1]                   # consecutive keys of one interval
     owner, left, right = which[1:][segment], t[:-1][segment], t[1:][segment]
-    x0 = np.clip((left - a[rows][owner]) / ((b - a)[rows] / _CELLS)[owner], 0.0, _CELLS)
-    x1 = np.clip((right - a[rows][owner]) / ((b - a)[rows] / _CELLS)[owner], 0.0, _CELLS)
+    x0 = np.clip((left - a[rows][owner]) / ((b - a)[rows] / CELLS)[owner], 0.0, CELLS)
+    x1 = np.clip((right - a[rows][owner]) / ((b - a)[rows] / CELLS)[owner], 0.0, CELLS)
     first = np.floor(x0).astype(np.int64) + 1          # grid points strictly inside: first, first + 1, ...
     inside = np.maximum(np.ceil(x1).astype(np.int64) - first, 0)
     worst = np.zeros(len(rows))
@@ -334,11 +317,11 @@ def _worst_segments(bends, a, b, inner, rows) -> np.ndarray:
         f2 = bend.f2.reshape(-1)
 
         def at(x):      # f'' between grid points: the line between theirs
-            cell = np.minimum(np.floor(x).astype(np.int64), _CELLS - 1)
-            flat = k * (_CELLS + 1) + cell
+            cell = np.minimum(np.floor(x).astype(np.int64), CELLS - 1)
+            flat = k * (CELLS + 1) + cell
             return f2[flat] + (x - cell) * (f2[flat + 1] - f2[flat])
         low, high = at(x0[seg]), at(x1[seg])
-        error = _cubic_peak(low, high)
+        error = cubic_peak(low, high)
         off = np.zeros(len(seg))
         n = inside[seg]
         many = np.repeat(np.arange(len(seg)), n)
@@ -346,30 +329,13 @@ def _worst_segments(bends, a, b, inner, rows) -> np.ndarray:
             j = first[seg][many] + np.arange(len(many)) - np.repeat(np.cumsum(n) - n, n)
             x, y = x0[seg][many], x1[seg][many]
             line = low[many] + (j - x) / (y - x) * (high - low)[many]
-            np.maximum.at(off, many, np.abs(f2[k[many] * (_CELLS + 1) + j] - line))
+            np.maximum.at(off, many, np.abs(f2[k[many] * (CELLS + 1) + j] - line))
         error = (right - left)[seg] ** 2 * (error + (off + bend.spread[k]) / 8) + 2 * _ROUNDING
         np.maximum.at(worst, owner[seg], error)
     return worst
 
 
-def _cubic_peak(f0: np.ndarray, f1: np.ndarray) -> np.ndarray:
-    """max |e(s)| / h^2 over s in [0, 1] for e'' = h^2 (f0 + (f1 - f0) s), e(0) = e(1) = 0:
-    e / h^2 = f0 (s^2 - s) / 2 + d (s^3 - s) / 6 with d = f1 - f0, largest where
-    d s^2 + 2 f0 s - (f0 + d / 3) = 0 (both roots real), found in a form that stays exact
-    as d goes to 0."""
-    d = f1 - f0
-    c = f0 + d / 3
-    q = -(f0 + np.where(f0 < 0, -1.0, 1.0) * np.sqrt(f0 * f0 + d * c))
-    safe_q = np.where(q != 0, q, 1.0)
-    roots = (np.where(d != 0, q / np.where(d != 0, d, 1.0), 0.5), np.where(q != 0, -c / safe_q, 0.5))
-    peak = np.zeros_like(f0)
-    for s in roots:
-        s = np.clip(s, 0.0, 1.0)
-        peak = np.maximum(peak, np.abs(f0 * (s * s - s) / 2 + d * (s ** 3 - s) / 6))
-    return peak
-
-
-def _changing(values: np.ndarray, ins: np.ndarray | None = None, outs: np.ndarray | None = None) -> np.ndarray:
+def changing(values: np.ndarray, ins: np.ndarray | None = None, outs: np.ndarray | None = None) -> np.ndarray:
     """Keep a key unless every morph is constant from the key before to the key
     after (flatness carries along a run, so neighbours decide). Without
     tangents (LINEAR) equal values suffice. Arrays hold a row per morph."""
@@ -383,79 +349,3 @@ def _changing(values: np.ndarray, ins: np.ndarray | None = None, outs: np.ndarra
         flat &= ~(moving[:-2] | moving[1:-1] | moving[2:])
     keep[1:-1] = ~flat
     return keep
-
-
-ROTATION_TOLERANCE = 0.2   # degrees: a joint's LINEAR keys follow its channels this closely
-
-
-@dataclass(frozen=True)
-class RotationKeys:
-    """One bone's LINEAR keys: times and its rotation (x, y, z, w) in the avatar's axes."""
-    bone: str
-    times: np.ndarray          # (K,) float32-exact seconds
-    rotations: np.ndarray      # (K, 4)
-    angles: dict[str, np.ndarray]   # axis -> degrees at the keys, for the trace
-
-
-def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
-                  tolerance: float = ROTATION_TOLERANCE) -> RotationKeys:
-    """LINEAR keys of a bone's yaw/pitch/roll curves: the curves' knots, then midpoints
-    wherever the rotation a viewer interpolates between two keys (spherical or normalised
-    linear: importers differ) strays more than `tolerance` degrees from the curves."""
-    from azeec.pipeline.joints import AXES, angle_between, quaternions
-
-    def rotation(t):
-        v = {a: channels[a].value(t) if a in channels else np.zeros_like(t) for a in AXES}
-        return quaternions(v["yaw"], v["pitch"], v["roll"]), v
-
-    knots = [0.0, duration] + [k for c in channels.values() for k in c.knots()]
-    times = sorted_unique(np.clip(np.array(knots), 0.0, duration).astype(np.float32).astype(np.float64))
-    a, b = times[:-1], times[1:]
-    for _ in range(MAX_DEPTH):
-        if not len(a):
-            break
-        u = _PROBES[None, :]
-        probe = a[:, None] + (b - a)[:, None] * u
-        qa, qb = rotation(a)[0], rotation(b)[0]
-        exact = rotation(probe.reshape(-1))[0].reshape(*probe.shape, 4)
-        worst = np.zeros(len(a))
-        for between in (_slerp(qa, qb, u), _nlerp(qa, qb, u)):
-            worst = np.maximum(worst, angle_between(between, exact).max(axis=1))
-        bad = (worst > tolerance) & (b - a > 2e-4)
-        if not bad.any():
-            break
-        mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
-        times = sorted_unique(np.concatenate([times, mid]))
-        a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
-    q, v = rotation(times)
-    keep = _changing(q.T)
-    return RotationKeys(bone, times[keep], q[keep], {k: x[keep] for k, x in v.items()})
-
-
-def _slerp(qa: np.ndarray, qb: np.ndarray, u: np.ndarray) -> np.ndarray:
-    dot = np.clip(np.sum(qa * qb, -1, keepdims=True), -1.0, 1.0)
-    qb = np.where(dot < 0, -qb, qb)
-    theta = np.arccos(np.abs(dot))   # (n, 1)
-    s = np.sin(theta)
-    small = s[:, 0] < 1e-9
-    w0 = np.where(small[:, None], 1.0 - u, np.sin((1.0 - u) * theta) / np.where(small[:, None], 1.0, s))
-    w1 = np.where(small[:, None], u, np.sin(u * theta) / np.where(small[:, None], 1.0, s))
-    return w0[..., None] * qa[:, None, :] + w1[..., None] * qb[:, None, :]
-
-
-def _nlerp(qa: np.ndarray, qb: np.ndarray, u: np.ndarray) -> np.ndarray:
-    dot = np.sum(qa * qb, -1, keepdims=True)
-    qb = np.where(dot < 0, -qb, qb)
-    q = (1.0 - u)[..., None] * qa[:, None, :] + u[..., None] * qb[:, None, :]
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def bone_keys(timeline: Timeline) -> dict[str, RotationKeys]:
-    """Rotation keys of every bone whose channels move (head, neck, eye)."""
-    from azeec.pipeline.joints import load_joints
-
-    by_bone: dict[str, dict[str, MorphCurve]] = {}
-    for channel, curve in timeline.joints.items():
-        spec = load_joints().channels[channel]
-        by_bone.setdefault(spec.bone, {})[spec.axis] = curve
-    return {bone: rotation_keys(bone, curves, timeline.duration) for bone, curves in by_bone.items()}

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from azeec.pipeline.curves import Ramp
+from azeec.data.motions import MotionTemplate
+from azeec.pipeline.ramps import Ramp
 from azeec.pipeline.score import Block
 
 # The shortest move azeec writes: a glTF key cannot hold a jump, and a face
@@ -47,30 +48,28 @@ class BlockMotion:
         self.start, self.end = f32(self.block.start), f32(self.block.end)
 
 
-def swings(block: Block, template: dict) -> int:
+def swings(block: Block, template: MotionTemplate) -> int:
     """How many cycles (oscillate) or turns (alternate) the block's morphs make, all
     together: what block_motion builds a ramp pair for, counted before it does."""
-    kind = template.get("kind", "envelope")
-    if kind not in ("oscillate", "alternate"):
+    if template.kind not in ("oscillate", "alternate"):
         return 0
     hold = max(0.0, float(block.end) - float(block.start))
-    period = max(_option(block, template, "period", 0.5), MIN_PHASE)
+    period = max(_option(block, template, "period"), MIN_PHASE)
     cycles = min(math.floor(hold / period + 0.5), math.floor(hold / (2 * MIN_PHASE)))
     return max(0, cycles) * max(1, len(_weights(block)))
 
 
-def block_motion(block: Block, template: dict) -> BlockMotion:
+def block_motion(block: Block, template: MotionTemplate) -> BlockMotion:
     """The ramps of one face block under its motion template; none for a block
     too short to show (under two frames), which schedule reports."""
-    kind = template.get("kind", "envelope")
-    ease = template.get("ease", "cubic")
+    kind, ease = template.kind, template.ease
     start, end = f32(block.start), f32(block.end)
     duration = end - start
     if duration < 2 * MIN_PHASE:
         return BlockMotion(block, ease, start, end, weights=_weights(block))
-    share = float(template.get("max_share", 0.4)) * duration
-    onset = min(float(template.get("onset", 0.25)), share)
-    offset = min(float(template.get("offset", 0.25)), share)
+    share = template.max_share * duration
+    onset = min(template.onset, share)
+    offset = min(template.offset, share)
     if block.motion.onset is not None or block.motion.offset is not None:
         # phases the rule asks for are kept, only scaled down if they overlap
         onset = block.motion.onset if block.motion.onset is not None else onset
@@ -84,7 +83,7 @@ def block_motion(block: Block, template: dict) -> BlockMotion:
         onset = offset = 0.5 * duration
     apex_start, apex_end = f32(start + onset), f32(end - offset)
     motion = BlockMotion(block, ease, apex_start, apex_end, weights=_weights(block),
-                         linkable=template.get("link", True))
+                         linkable=template.link)
     turns_fit = apex_end - apex_start >= 2 * MIN_PHASE * len(motion.weights)
     if kind == "alternate" and len(motion.weights) > 1 and turns_fit:
         _alternate(motion, template)
@@ -92,8 +91,8 @@ def block_motion(block: Block, template: dict) -> BlockMotion:
     for morph, w in motion.weights.items():
         ramps = [Ramp(start, apex_start, 0.0, w, ease)]
         if kind == "oscillate":
-            ramps += _swing(apex_start, apex_end, w, _option(block, template, "period", 0.5),
-                            _option(block, template, "depth", 0.4), ease)
+            ramps += _swing(apex_start, apex_end, w, _option(block, template, "period"),
+                            _option(block, template, "depth"), ease)
         ramps.append(Ramp(apex_end, end, w, 0.0, ease))
         motion.ramps[morph] = ramps
     return motion
@@ -107,10 +106,10 @@ def _weights(block: Block) -> dict[str, float]:
     return {m: w for m, w in weights.items() if w != 0}
 
 
-def _option(block: Block, template: dict, name: str, default: float) -> float:
+def _option(block: Block, template: MotionTemplate, name: str) -> float:
     """A key option ('period, 'depth) where the rule gives one, else the template's."""
     value = getattr(block.motion, name)
-    return float(value if value is not None else template.get(name, default))
+    return float(value if value is not None else getattr(template, name))
 
 
 def _swing(a: float, b: float, w: float, period: float, depth: float, ease: str) -> list[Ramp]:
@@ -128,14 +127,14 @@ def _swing(a: float, b: float, w: float, period: float, depth: float, ease: str)
     return ramps
 
 
-def _alternate(motion: BlockMotion, template: dict) -> None:
+def _alternate(motion: BlockMotion, template: MotionTemplate) -> None:
     """The morphs take turns through the hold; each change is an eased cross-fade."""
     morphs = list(motion.weights)
     a, b = motion.apex_start, motion.apex_end
-    turns = max(len(morphs), int(math.floor((b - a) / _option(motion.block, template, "period", 0.5) + 0.5)))
+    turns = max(len(morphs), int(math.floor((b - a) / _option(motion.block, template, "period") + 0.5)))
     turns = min(turns, max(len(morphs), int((b - a) / (2 * MIN_PHASE))))
     turn = (b - a) / turns
-    fade = max(min(float(template.get("onset", 0.15)), 0.5 * turn), min(MIN_PHASE, 0.5 * turn))
+    fade = max(min(template.onset, 0.5 * turn), min(MIN_PHASE, 0.5 * turn))
     start, end, ease = motion.start, motion.end, motion.ease
     active = [morphs[i % len(morphs)] for i in range(turns)]
     for morph in morphs:

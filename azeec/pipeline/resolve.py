@@ -21,37 +21,8 @@ from azeec.base.limits import MAX_CONSTRAINTS, MAX_DURATION, MAX_PLACEMENTS
 from azeec.data.morphset import MorphSet
 from azeec.data.constraints import ManualConstraint, MorphConstraint
 from azeec.pipeline.score import Block, Score
-
-
-@dataclass(frozen=True)
-class Fragment:
-    """A score under construction: blocks in local time and their extent."""
-    blocks: tuple[Block, ...]
-    start: float
-    end: float
-
-
-def _move(dt: float, scale: float = 1.0, pivot: float = 0.0):
-    """A move in time: stretched by `scale` about `pivot`, then shifted by `dt`."""
-    if dt == 0.0 and scale == 1.0:
-        return _stay
-
-    def at(t: float) -> float:
-        return pivot + (t - pivot) * scale + dt
-    return at
-
-
-def _stay(t: float) -> float:
-    return t
-
-
-def _retimed(block: Block, **changes) -> Block:
-    """dataclasses.replace without re-running __init__: blocks are moved many
-    times while syncs nest, and long utterances have thousands."""
-    new = object.__new__(Block)
-    new.__dict__.update(block.__dict__)
-    new.__dict__.update(changes)
-    return new
+from azeec.pipeline.timing import EMPTY, Fragment, check_times, letters, move, place, retimed
+from azeec.pipeline.wording import atom_hint, described, written
 
 
 @dataclass(frozen=True)
@@ -66,9 +37,6 @@ class _Context:
     rule: str
     origin: Span
     path: tuple[str, ...]
-
-
-EMPTY = Fragment((), 0.0, 0.0)
 
 
 class Resolver:
@@ -97,7 +65,7 @@ class Resolver:
                 ctx = _Context("<utterance>", utterance.span, ())
                 try:
                     fragment = self._expect_score(self.evaluate(node, {}, ctx), node, "an utterance")
-                    _check_times(fragment, utterance.span)
+                    check_times(fragment, utterance.span)
                     fragments.append(fragment)
                 except CompileError as exc:
                     errors += exc.diagnostics
@@ -107,8 +75,8 @@ class Resolver:
         extents: list[tuple[float, float]] = []
         cursor = rest
         for index, fragment in enumerate(fragments):
-            at = _move(cursor - fragment.start)
-            blocks += [_retimed(b, start=at(b.start), end=at(b.end), utterance=index) for b in fragment.blocks]
+            at = move(cursor - fragment.start)
+            blocks += [retimed(b, start=at(b.start), end=at(b.end), utterance=index) for b in fragment.blocks]
             extents.append((at(fragment.start), at(fragment.end)))
             cursor = extents[-1][1] + rest
         duration = (extents[-1][1] + rest) if extents else 0.0
@@ -185,10 +153,10 @@ class Resolver:
         ident = self.evaluate(node.id_node, env, ctx)
         weight = self.evaluate(node.weight, env, ctx)
         if not isinstance(weight, float):
-            raise CompileError(error("E105", f"a morph weight must be a number, found {_what(weight)}",
+            raise CompileError(error("E105", f"a morph weight must be a number, found {described(weight)}",
                                      node.weight.span))
         if not isinstance(ident, n.Quoted):
-            raise CompileError(error("E113", f"morph expects a morph id ('AU12), found {_what(ident)}",
+            raise CompileError(error("E113", f"morph expects a morph id ('AU12), found {described(ident)}",
                                      node.id_node.span))
         canonical = self.morphset.canonical(ident.name)
         if canonical is None:
@@ -222,7 +190,7 @@ class Resolver:
                 morphs += value.morphs
                 manual += value.manual
             else:
-                raise CompileError(error("E105", f"{where} holds constraints (morph ...), found {_what(value)}",
+                raise CompileError(error("E105", f"{where} holds constraints (morph ...), found {described(value)}",
                                          item.span))
         return n.Constraints(tuple(morphs), tuple(manual))
 
@@ -315,7 +283,7 @@ class Resolver:
                 # mean the block before it
                 placed[label] = previous if previous is not None else EMPTY
                 continue
-            at = self._place(fragment, part, placed)
+            at = place(fragment, part, placed)
             placed[label] = previous = Fragment((), at(fragment.start), at(fragment.end))   # its extent
             extents.append(previous)
             blocks += self._moved(fragment, at, label, ctx)
@@ -330,25 +298,8 @@ class Resolver:
                 "E116", f"this input expands into too much work: more than {MAX_PLACEMENTS:,} block "
                 "placements in nested syncs", ctx.origin,
                 hint="nest fewer rules inside each other; docs/diagnostics.md lists azeec's limits"))
-        return [_retimed(b, start=at(b.start), end=at(b.end), label=f"{b.label}.{label}" if b.label else label)
+        return [retimed(b, start=at(b.start), end=at(b.end), label=f"{b.label}.{label}" if b.label else label)
                 for b in fragment.blocks]      # moved and labelled in one copy
-
-    def _place(self, fragment: Fragment, part: n.SyncBlock, placed: dict[str, Fragment]):
-        """The move that puts a sync's block where its boundaries say."""
-        start = _boundary(part.start, placed) if part.start is not None else None
-        end = _boundary(part.end, placed) if part.end is not None else None
-        length = fragment.end - fragment.start
-        if start is not None and end is not None:
-            if end < start:
-                raise CompileError(error("E109", f"block {part.label} would end {start - end:g} s before it starts",
-                                         part.end.span))
-            scale = (end - start) / length if length > 0 else 1.0
-            return _move(start - fragment.start, scale, pivot=fragment.start)
-        if start is not None:
-            return _move(start - fragment.start)
-        if end is not None:
-            return _move(end - fragment.end)
-        return _move(-fragment.start)
 
     def _series(self, node: n.SeriesNode, env, ctx) -> Fragment:
         """The items one after another, `gap` seconds apart, labelled A, B, C, ...;
@@ -362,14 +313,14 @@ class Resolver:
         cursor: float | None = None
         first = 0.0
         for index, value in enumerate(items):
-            label = _letters(index)
+            label = letters(index)
             fragment = self._expect_score(value, node.items, f"item {label}", env, ctx)
             if not fragment.blocks:
                 continue
             if cursor is None:
-                at, first = _move(-fragment.start), 0.0
+                at, first = move(-fragment.start), 0.0
             else:
-                at = _move(cursor + gap - fragment.start)
+                at = move(cursor + gap - fragment.start)
             blocks += self._moved(fragment, at, label, ctx)
             cursor = at(fragment.end)
         if cursor is None:
@@ -389,15 +340,15 @@ class Resolver:
         if bound is not None and getattr(bound.node, "span", None) is not None \
                 and bound.node.span.file in self.user_files:
             # the value came from the user's argument: point there, not into the template
-            raise CompileError(error("E105", f"{_written(bound.node, value)} is given where a score (a sign or a "
+            raise CompileError(error("E105", f"{written(bound.node, value)} is given where a score (a sign or a "
                                      "rule) is expected", bound.node.span,
                                      notes=(f"it is used as {what} at {node.span}",),
-                                     hint=_atom_hint(value, self.lib)))
-        found = _written(node, value)
+                                     hint=atom_hint(value, self.lib)))
+        found = written(node, value)
         if isinstance(node, n.Param):
-            found = f"^{node.name} ({_what(value)})"
+            found = f"^{node.name} ({described(value)})"
         raise CompileError(error("E105", f"{what} must be a score (a sign or a rule), found {found}", node.span,
-                                 hint=_atom_hint(value, self.lib)))
+                                 hint=atom_hint(value, self.lib)))
 
     def _atom(self, atom: n.AtomValue, ctx: _Context | None) -> Fragment | None:
         """`.nb-5` where a score is expected: the sign the lexicon's [atoms] names."""
@@ -416,76 +367,6 @@ EVALUATE = {
     n.Nothing: Resolver._nothing, n.CstrNode: Resolver._cstr, n.MorphNode: Resolver._morph,
     n.ManualNode: Resolver._manual_value, n.BoneNode: Resolver._bone,
 }
-
-
-def _boundary(bound: n.Boundary, placed: dict[str, Fragment]) -> float:
-    anchor = placed[bound.label].start if bound.edge == "start" else placed[bound.label].end
-    return anchor + bound.offset
-
-
-def _letters(index: int) -> str:
-    """0 -> A, 25 -> Z, 26 -> AA: the labels of a series' items."""
-    label = ""
-    index += 1
-    while index:
-        index, rest = divmod(index - 1, 26)
-        label = chr(ord("A") + rest) + label
-    return label
-
-
-def _what(value) -> str:
-    """A value's kind, in words."""
-    match value:
-        case float():
-            return f"the number {value:g}"
-        case str():
-            return f"the string {value!r}"
-        case n.Quoted():
-            return f"the name '{value.name}"
-        case n.Point():
-            return f"the point {value.name}"
-        case n.Side():
-            return f"the side {value.name}"
-        case n.AtomValue():
-            return f"the atom .{value.name}"
-        case n.Carried():
-            return "a manual constraint"
-        case n.Constraints():
-            return "constraints"
-        case tuple():
-            return f"a list of {len(value)} items"
-    return type(value).__name__.lower()
-
-
-def _written(node, value) -> str:
-    """How the user wrote a value that is not a score."""
-    if isinstance(node, n.Const) and node.written:
-        prefix = {float: "the number ", str: "the string "}.get(type(node.value), "")
-        if isinstance(node.value, n.Quoted):
-            prefix = "the name "
-        elif isinstance(node.value, n.AtomValue):
-            prefix = "the atom "
-        return prefix + node.written
-    return _what(value)
-
-
-def _atom_hint(value, lib: Library) -> str | None:
-    if isinstance(value, n.AtomValue):
-        known = ", ".join("." + a for a in sorted(lib.atoms, key=lambda a: (len(a), a))[:6])
-        return f"an atom stands for a sign where the lexicon's [atoms] lists it ({known}, ...)"
-    return None
-
-
-def _check_times(fragment: Fragment, span: Span) -> None:
-    """E117: times must stay finite and within MAX_DURATION (float32 in the file)."""
-    import math
-    times = [fragment.start, fragment.end] + [t for b in fragment.blocks for t in (b.start, b.end)]
-    bad = next((t for t in times if not (math.isfinite(t) and abs(t) <= MAX_DURATION)), None)
-    if bad is not None or not fragment.end - fragment.start <= MAX_DURATION:
-        shown = bad if bad is not None else fragment.end - fragment.start
-        raise CompileError(error("E117", f"this utterance reaches a time of {shown:.6g} s, beyond azeec's limit of "
-                                 f"{MAX_DURATION:g} s", span,
-                                 hint="durations and offsets are in seconds; check for a very large number"))
 
 
 def resolve(module: ast.Module, library: Library, morphset: MorphSet, user_files: set[str] | None = None,

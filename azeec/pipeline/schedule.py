@@ -16,11 +16,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from azeec.pipeline.curves import Contribution, CorrectiveCurve, Envelope, MorphCurve, sorted_unique
+from azeec.pipeline.bends import grid
+from azeec.pipeline.corrective import CorrectiveCurve
+from azeec.pipeline.curves import MorphCurve
+from azeec.pipeline.ramps import Contribution, Envelope, sorted_unique
 from azeec.base.diagnostics import CompileError, Diagnostic, error, warning
 from azeec.data.library import Library
 from azeec.base.limits import MAX_SWINGS
 from azeec.data.morphset import MorphSet
+from azeec.pipeline.joints import load_joints
 from azeec.pipeline.motion import BlockMotion, block_motion, link, swings
 from azeec.pipeline.score import Score
 
@@ -48,17 +52,14 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
     _within_budget(score, library)
     motions = [block_motion(b, library.motions[b.motion.template]) for b in score.face_blocks()]
     links = link(motions, link_gap) if link_gap >= 0 else []
-    priorities = library.combine.get("priority", {})
     own: dict[str, list[Contribution]] = {}
     for motion in motions:
         block = motion.block
-        origin, priority = str(block.origin), priorities.get(block.rule, 0.0)
+        origin, priority = str(block.origin), library.combine.priority_of(block.rule)
         for morph, ramps in motion.ramps.items():
             own.setdefault(morph, []).append(Contribution(
                 Envelope(tuple(ramps)), motion.weights[morph], block.rule, origin, block.label, priority,
                 block.origin))
-    policies = library.combine.get("morphs", {})
-    default = library.combine.get("default", "sum")
     curves: dict[str, MorphCurve] = {}
     quiet: list[MorphCurve] = []
     for morph in morphset.morphs:
@@ -70,7 +71,7 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
         if not mine and not borrowed:
             continue
         curve = MorphCurve(morph.id, mine, antagonist, borrowed, morph.low, morph.high,
-                           policies.get(morph.id, default))
+                           library.combine.policy(morph.id))
         if _moves(curve):
             curves[morph.id] = curve
         elif antagonist is None:
@@ -93,16 +94,12 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
 def joint_curves(own: dict[str, list[Contribution]], library: Library) -> dict[str, MorphCurve]:
     """The head, neck and eye channels (morphsets/joints.toml): signed angles in degrees,
     combined under the same policies as morphs and clamped to the channel's range."""
-    from azeec.pipeline.joints import load_joints
-
-    policies = library.combine.get("morphs", {})
-    default = library.combine.get("default", "sum")
     curves = {}
     for channel in load_joints().channels.values():
         mine = tuple(c for c in own.get(channel.id, ()) if c.weight != 0)
         if mine:
             curves[channel.id] = MorphCurve(channel.id, mine, None, (), -channel.range, channel.range,
-                                            policies.get(channel.id, default))
+                                            library.combine.policy(channel.id))
     return curves
 
 
@@ -148,7 +145,7 @@ def _samples(curve: MorphCurve, per_interval: int = 16) -> np.ndarray:
     knots = curve.knots()
     if len(knots) < 2:
         return np.array(knots, dtype=float)
-    return sorted_unique(curve.grid(knots, per_interval).reshape(-1))
+    return sorted_unique(grid(knots, per_interval).reshape(-1))
 
 
 def _names(contributions, most: int = 5) -> str:
@@ -190,7 +187,7 @@ def override_warnings(curve: MorphCurve, combine_file: str = DEFAULT_COMBINE) ->
     one is the stronger while the other is present (either may win, and in turn). Under max
     a raise and a pull below neutral both apply, so only contributions of one sign compete."""
     found: list[Diagnostic] = []
-    for c, d in curve.overlapping_pairs_lazily():
+    for c, d in curve.overlapping_pairs():
         if curve.policy == "priority" and c.priority == d.priority:
             continue
         if curve.policy == "max" and (c.weight > 0) != (d.weight > 0):

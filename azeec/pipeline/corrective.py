@@ -1,0 +1,70 @@
+"""Correctives: a combination shape's weight is the product of its AUs' final curves."""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+from azeec.pipeline.curves import MorphCurve
+from azeec.pipeline.ramps import Contribution, back_in_order, in_order, sorted_unique
+
+
+@dataclass(frozen=True)
+class CorrectiveCurve:
+    """A combination shape's weight: the product of its AUs' final (combined, clamped)
+    curves, as FACS-based rigs drive correctives (docs/avatar.md). It offers a
+    MorphCurve's reading interface, so keys and export treat it as one more morph."""
+    morph: str                           # the corrective's name, e.g. "AU1+AU4"
+    factors: tuple[MorphCurve, ...]      # one per AU, in the corrective's order
+    policy: str = "product"
+    low: float = 0.0
+    high: float = 1.0
+    own: tuple[Contribution, ...] = ()
+    borrowed: tuple[Contribution, ...] = ()
+
+    @property
+    def aus(self) -> tuple[str, ...]:
+        return tuple(f.morph for f in self.factors)
+
+    def eval(self, t, side: float = 1.0):
+        """Value and one-sided slope: the product rule over the factors' own one-sided slopes."""
+        t, order = in_order(t)
+        parts = [f.eval(t, side) for f in self.factors]
+        value = np.ones_like(t)
+        for v, _ in parts:
+            value = value * v
+        slope = np.zeros_like(t)
+        for i, (_, s) in enumerate(parts):
+            rest = np.ones_like(t)
+            for j, (v, _) in enumerate(parts):
+                if j != i:
+                    rest = rest * v
+            slope = slope + s * rest
+        return back_in_order(order, value, slope)
+
+    def raw(self, t, side: float = 1.0):
+        return self.eval(t, side)
+
+    def value(self, t) -> np.ndarray:
+        return self.eval(t)[0]
+
+    @functools.cached_property
+    def _knots(self) -> tuple[float, ...]:
+        return tuple(sorted_unique([k for f in self.factors for k in f.knots()]).tolist())
+
+    def knots(self) -> list[float]:
+        return list(self._knots)
+
+    def support(self, t: np.ndarray) -> np.ndarray:
+        """Where every factor is under way (elsewhere one of them, and so the product, is 0)."""
+        inside = np.ones(len(t), dtype=bool)
+        for f in self.factors:
+            inside &= f.support(t)
+        return inside
+
+    def may_leave_range(self) -> bool:
+        return False
+
+    def sources(self) -> tuple[Contribution, ...]:
+        return tuple(c for f in self.factors for c in f.sources())

@@ -1,0 +1,82 @@
+"""Rotation keys: a bone's yaw, pitch and roll curves (degrees) as the LINEAR rotation keys
+a glTF joint plays, placed until the rotation a viewer interpolates between two keys
+(spherical or normalised linear: importers differ) stays close to the curves."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from azeec.pipeline.curves import MorphCurve
+from azeec.pipeline.joints import AXES, angle_between, load_joints, quaternions
+from azeec.pipeline.keys import MAX_DEPTH, PROBES, ROTATION_TOLERANCE, KeyOptions, changing
+from azeec.pipeline.ramps import sorted_unique
+from azeec.pipeline.schedule import Timeline
+
+@dataclass(frozen=True)
+class RotationKeys:
+    """One bone's LINEAR keys: times and its rotation (x, y, z, w) in the avatar's axes."""
+    bone: str
+    times: np.ndarray          # (K,) float32-exact seconds
+    rotations: np.ndarray      # (K, 4)
+    angles: dict[str, np.ndarray]   # axis -> degrees at the keys, for the trace
+
+
+def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
+                  tolerance: float = ROTATION_TOLERANCE) -> RotationKeys:
+    """LINEAR keys of a bone's yaw/pitch/roll curves: the curves' knots, then midpoints
+    wherever the rotation a viewer interpolates between two keys (spherical or normalised
+    linear: importers differ) strays more than `tolerance` degrees from the curves."""
+    def rotation(t):
+        v = {a: channels[a].value(t) if a in channels else np.zeros_like(t) for a in AXES}
+        return quaternions(v["yaw"], v["pitch"], v["roll"]), v
+
+    knots = [0.0, duration] + [k for c in channels.values() for k in c.knots()]
+    times = sorted_unique(np.clip(np.array(knots), 0.0, duration).astype(np.float32).astype(np.float64))
+    a, b = times[:-1], times[1:]
+    for _ in range(MAX_DEPTH):
+        if not len(a):
+            break
+        u = PROBES[None, :]
+        probe = a[:, None] + (b - a)[:, None] * u
+        qa, qb = rotation(a)[0], rotation(b)[0]
+        exact = rotation(probe.reshape(-1))[0].reshape(*probe.shape, 4)
+        worst = np.zeros(len(a))
+        for between in (_slerp(qa, qb, u), _nlerp(qa, qb, u)):
+            worst = np.maximum(worst, angle_between(between, exact).max(axis=1))
+        bad = (worst > tolerance) & (b - a > 2e-4)
+        if not bad.any():
+            break
+        mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
+        times = sorted_unique(np.concatenate([times, mid]))
+        a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
+    q, v = rotation(times)
+    keep = changing(q.T)
+    return RotationKeys(bone, times[keep], q[keep], {k: x[keep] for k, x in v.items()})
+
+
+def _slerp(qa: np.ndarray, qb: np.ndarray, u: np.ndarray) -> np.ndarray:
+    dot = np.clip(np.sum(qa * qb, -1, keepdims=True), -1.0, 1.0)
+    qb = np.where(dot < 0, -qb, qb)
+    theta = np.arccos(np.abs(dot))   # (n, 1)
+    s = np.sin(theta)
+    small = s[:, 0] < 1e-9
+    w0 = np.where(small[:, None], 1.0 - u, np.sin((1.0 - u) * theta) / np.where(small[:, None], 1.0, s))
+    w1 = np.where(small[:, None], u, np.sin(u * theta) / np.where(small[:, None], 1.0, s))
+    return w0[..., None] * qa[:, None, :] + w1[..., None] * qb[:, None, :]
+
+
+def _nlerp(qa: np.ndarray, qb: np.ndarray, u: np.ndarray) -> np.ndarray:
+    dot = np.sum(qa * qb, -1, keepdims=True)
+    qb = np.where(dot < 0, -qb, qb)
+    q = (1.0 - u)[..., None] * qa[:, None, :] + u[..., None] * qb[:, None, :]
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def bone_keys(timeline: Timeline, options: KeyOptions = KeyOptions()) -> dict[str, RotationKeys]:
+    """Rotation keys of every bone whose channels move (head, neck, eye)."""
+    by_bone: dict[str, dict[str, MorphCurve]] = {}
+    for channel, curve in timeline.joints.items():
+        spec = load_joints().channels[channel]
+        by_bone.setdefault(spec.bone, {})[spec.axis] = curve
+    return {bone: rotation_keys(bone, curves, timeline.duration, options.rotation_tolerance) for bone, curves in by_bone.items()}

@@ -1,0 +1,157 @@
+"""Eases and ramps: one eased move of a morph weight, and the envelopes built of them.
+
+A `Ramp` moves from v0 to v1 over [t0, t1] along an ease; an `Envelope` strings ramps
+together with holds in between, neutral (0) before the first and after the last; a
+`Contribution` is one rule's envelope on one morph. Everything evaluates on numpy
+arrays, value and one-sided slope (per second); times are sorted unless said otherwise.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from azeec.data import motions
+from azeec.pipeline.tolerances import EPS, REACH
+
+
+def _linear(s):
+    return s, np.ones_like(s)
+
+
+def _cubic(s):
+    return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
+
+
+def _sine(s):
+    return 0.5 - 0.5 * np.cos(math.pi * s), 0.5 * math.pi * np.sin(math.pi * s)
+
+
+def _quintic(s):
+    return s ** 3 * (s * (6.0 * s - 15.0) + 10.0), 30.0 * s * s * (s - 1.0) ** 2
+
+
+# Each ease maps s in [0, 1] to [0, 1] with f(0) = 0, f(1) = 1; (value, slope).
+EASES = dict(zip(motions.EASES, (_linear, _cubic, _sine, _quintic), strict=True))
+EASE_CODES = {name: i for i, name in enumerate(EASES)}
+POLYNOMIAL_EASES = ("linear", "cubic")   # a cubic Hermite segment reproduces these exactly
+
+
+@dataclass(slots=True)
+class Ramp:
+    t0: float
+    t1: float
+    v0: float
+    v1: float
+    ease: str = "cubic"
+
+    def eval(self, t: np.ndarray):
+        span = self.t1 - self.t0
+        s = np.clip((t - self.t0) / span, 0.0, 1.0) if span > 0 else np.ones_like(t)
+        f, df = EASES[self.ease](s)
+        value = self.v0 + (self.v1 - self.v0) * f
+        slope = (self.v1 - self.v0) * df / span if span > 0 else np.zeros_like(t)
+        return value, slope
+
+
+@dataclass(slots=True)
+class Envelope:
+    """Ramps in time order; the value holds between them, and is neutral (0)
+    before the first and after the last (every motion starts and ends there)."""
+    ramps: tuple[Ramp, ...]
+    start: float = field(init=False)     # kept, not derived on each use: long utterances ask often
+    end: float = field(init=False)
+
+    def __post_init__(self):
+        self.start, self.end = self.ramps[0].t0, self.ramps[-1].t1
+
+    def eval_slice(self, t: np.ndarray, side: float = 1.0):
+        """(lo, hi, value, slope) over the sorted times t[lo:hi] the envelope
+        can touch; outside that slice both are zero."""
+        lo = int(np.searchsorted(t, self.start - REACH, "left"))
+        hi = int(np.searchsorted(t, self.end + REACH, "right"))
+        part = t[lo:hi]
+        probe = part + side * EPS
+        value = np.zeros_like(part)
+        slope = np.zeros_like(part)
+        for ramp in self.ramps:
+            after = probe >= ramp.t0
+            inside = after & (probe < ramp.t1)
+            v, s = ramp.eval(part)
+            value = np.where(after, v, value)
+            slope = np.where(inside, s, np.where(after, 0.0, slope))
+        return lo, hi, value, slope
+
+    def eval(self, t: np.ndarray, side: float = 1.0):
+        """Value and one-sided slope (side +1: right, -1: left) at sorted times t."""
+        return widen(t, self.eval_slice, side)
+
+
+@dataclass(slots=True)
+class Contribution:
+    """One rule's say on one morph: its envelope and where it came from."""
+    envelope: Envelope
+    weight: float
+    rule: str
+    origin: str
+    block: str
+    priority: float = 0.0
+    span: object = None        # the rule application's Span, where diagnostics point
+
+    def presence_slice(self, t: np.ndarray, side: float = 1.0):
+        """How far the envelope is in, 0..1 (its value over its apex weight)."""
+        lo, hi, v, s = self.envelope.eval_slice(t, side)
+        w = abs(self.weight) or 1.0
+        return lo, hi, np.clip(np.abs(v) / w, 0.0, 1.0), np.sign(v) * s / w
+
+    def presence(self, t: np.ndarray, side: float = 1.0):
+        return widen(t, self.presence_slice, side)
+
+
+def widen(t, sliced, side: float):
+    """A sliced evaluation spread over all of t, zero outside the slice."""
+    t = np.asarray(t, dtype=float)
+    value, slope = np.zeros_like(t), np.zeros_like(t)
+    lo, hi, v, s = sliced(t, side)
+    value[lo:hi], slope[lo:hi] = v, s
+    return value, slope
+
+
+def sorted_unique(a) -> np.ndarray:
+    """np.unique for float times; numpy's own imports numpy.ma on first use, a
+    few per cent of a one-sign compile."""
+    a = np.sort(np.asarray(a, dtype=float).reshape(-1))
+    if len(a) < 2:
+        return a
+    return a[np.concatenate(([True], a[1:] != a[:-1]))]
+
+
+def in_order(t):
+    """Sorted float times, and how to put results back in the caller's order."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    if t.size < 2 or np.all(t[1:] >= t[:-1]):
+        return t, None
+    order = np.argsort(t, kind="stable")
+    return t[order], order
+
+
+def back_in_order(order, *arrays):
+    """Results at in_order's sorted times, in the caller's order."""
+    if order is None:
+        return arrays
+    out = []
+    for a in arrays:
+        back = np.empty_like(a)
+        back[order] = a
+        out.append(back)
+    return tuple(out)
+
+
+def hermite(t: np.ndarray, t0: float, t1: float, v0: float, v1: float, m0: float, m1: float) -> np.ndarray:
+    """The glTF CUBICSPLINE segment between two keys (slopes per second)."""
+    h = t1 - t0
+    s = (t - t0) / h
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * v0 + h * (s3 - 2 * s2 + s) * m0
+            + (-2 * s3 + 3 * s2) * v1 + h * (s3 - s2) * m1)

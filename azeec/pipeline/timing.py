@@ -1,0 +1,93 @@
+"""Timing: scores under construction (fragments) and how syncs and series move them.
+
+A `Fragment` is a score in local time; a sync places each labelled part where its
+boundaries say (`place`: shifted, or stretched between a start and an end), a series
+one after another, and every move makes new blocks (`retimed`) at the new times.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from azeec.base.diagnostics import CompileError, Span, error
+from azeec.base.limits import MAX_DURATION
+from azeec.data import nodes as n
+from azeec.pipeline.score import Block
+
+
+@dataclass(frozen=True)
+class Fragment:
+    """A score under construction: blocks in local time and their extent."""
+    blocks: tuple[Block, ...]
+    start: float
+    end: float
+
+
+def move(dt: float, scale: float = 1.0, pivot: float = 0.0):
+    """A move in time: stretched by `scale` about `pivot`, then shifted by `dt`."""
+    if dt == 0.0 and scale == 1.0:
+        return stay
+
+    def at(t: float) -> float:
+        return pivot + (t - pivot) * scale + dt
+    return at
+
+
+def stay(t: float) -> float:
+    return t
+
+
+def retimed(block: Block, **changes) -> Block:
+    """dataclasses.replace without re-running __init__: blocks are moved many
+    times while syncs nest, and long utterances have thousands."""
+    new = object.__new__(Block)
+    new.__dict__.update(block.__dict__)
+    new.__dict__.update(changes)
+    return new
+
+
+EMPTY = Fragment((), 0.0, 0.0)
+
+
+def place(fragment: Fragment, part: n.SyncBlock, placed: dict[str, Fragment]):
+    """The move that puts a sync's block where its boundaries say."""
+    start = boundary(part.start, placed) if part.start is not None else None
+    end = boundary(part.end, placed) if part.end is not None else None
+    length = fragment.end - fragment.start
+    if start is not None and end is not None:
+        if end < start:
+            raise CompileError(error("E109", f"block {part.label} would end {start - end:g} s before it starts",
+                                     part.end.span))
+        scale = (end - start) / length if length > 0 else 1.0
+        return move(start - fragment.start, scale, pivot=fragment.start)
+    if start is not None:
+        return move(start - fragment.start)
+    if end is not None:
+        return move(end - fragment.end)
+    return move(-fragment.start)
+
+
+def boundary(bound: n.Boundary, placed: dict[str, Fragment]) -> float:
+    anchor = placed[bound.label].start if bound.edge == "start" else placed[bound.label].end
+    return anchor + bound.offset
+
+
+def letters(index: int) -> str:
+    """0 -> A, 25 -> Z, 26 -> AA: the labels of a series' items."""
+    label = ""
+    index += 1
+    while index:
+        index, rest = divmod(index - 1, 26)
+        label = chr(ord("A") + rest) + label
+    return label
+
+
+def check_times(fragment: Fragment, span: Span) -> None:
+    """E117: times must stay finite and within MAX_DURATION (float32 in the file)."""
+    times = [fragment.start, fragment.end] + [t for b in fragment.blocks for t in (b.start, b.end)]
+    bad = next((t for t in times if not (math.isfinite(t) and abs(t) <= MAX_DURATION)), None)
+    if bad is not None or not fragment.end - fragment.start <= MAX_DURATION:
+        shown = bad if bad is not None else fragment.end - fragment.start
+        raise CompileError(error("E117", f"this utterance reaches a time of {shown:.6g} s, beyond azeec's limit of "
+                                 f"{MAX_DURATION:g} s", span,
+                                 hint="durations and offsets are in seconds; check for a very large number"))
