@@ -79,7 +79,8 @@ def viewer_batch(jobs: list[dict], timeout: float = VIEWER_TIMEOUT_S, engine: st
 
     jobs: [{file, times, animation=0, render=True, screenshot=None, shotTime=None}]
     returns {renderer, results: [{file, animation, clips, samples, error?}]}.
-    Raises if any file failed to load.
+    Raises if any file failed to load, or came back without a sample at each time asked for
+    (a comparison must not pass on a viewer that returned nothing).
     """
     node = require_node(True, engine)
     jobs = [{**j, "file": str(Path(j["file"]).resolve())} for j in jobs]
@@ -91,7 +92,13 @@ def viewer_batch(jobs: list[dict], timeout: float = VIEWER_TIMEOUT_S, engine: st
                     timeout + 15)
     if proc.returncode != 0:
         raise RuntimeError(f"viewer.mjs failed ({proc.returncode}): {proc.stderr.strip()}")
-    return json.loads(proc.stdout)
+    out = json.loads(proc.stdout)
+    for job, result in zip(jobs, out["results"], strict=True):
+        got = [s["time"] for s in result["samples"]]
+        if len(got) != len(job["times"]) or not all(s["meshes"] for s in result["samples"]):
+            raise RuntimeError(f"viewer.mjs sampled {job['file']} at {len(got)} of {len(job['times'])} times, "
+                               "or a sample holds no mesh")
+    return out
 
 
 def viewer_samples(path, times, animation: int = 0, timeout: float = VIEWER_TIMEOUT_S, engine: str = "three") -> dict:

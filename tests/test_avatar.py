@@ -1,7 +1,7 @@
 """The shipped avatar avatars/makehuman-bust.glb: structure, compactness and morph quality.
 
-Reads the file with pygltflib and decodes the sparse targets here with numpy (independent
-of azeec's own reader).  Face regions come from morphsets/azee94-recipes.toml.  The
+Reads the file with pygltflib and decodes its accessors with azeec's one decoder
+(azeec/gltf/container.py, through azeec.dev.inspect), as the other read-back tests do.  Face regions come from morphsets/azee94-recipes.toml.  The
 rebuild test downloads the source wheels: run it with AZEEC_AVATAR_BUILD_TEST=1.
 """
 from __future__ import annotations
@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 import pytest
+
+from azeec.dev.inspect import accessor_array
 
 ROOT = Path(__file__).resolve().parent.parent
 GLB = ROOT / "avatars" / "makehuman-bust.glb"
@@ -42,35 +44,14 @@ FAR = {"brows": {"lips", "chin", "jaw", "tongue"}, "lids": {"lips", "chin", "ton
        "tongue": {"brows", "lids"}, "cheeks": {"brows"}, "neck": {"brows", "lids"}}
 
 
-def _view(gl, blob, index, dtype, count, width):
-    bv = gl.bufferViews[index]
-    return np.frombuffer(blob, dtype, count * width, bv.byteOffset or 0).reshape(count, width)
-
-
 def decode(gl, blob, index) -> np.ndarray:
-    """An accessor as stored (integers stay integers), sparse values applied."""
-    acc = gl.accessors[index]
-    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4, "MAT4": 16}[acc.type]
-    dtype = {5126: np.float32, 5123: np.uint16, 5125: np.uint32, 5121: np.uint8, 5122: np.int16,
-             5120: np.int8}[acc.componentType]
-    out = np.zeros((acc.count, width), dtype) if acc.bufferView is None else \
-        _view(gl, blob, acc.bufferView, dtype, acc.count, width).copy()
-    if acc.sparse:
-        sp = acc.sparse
-        itype = {5123: np.uint16, 5125: np.uint32, 5121: np.uint8}[sp.indices.componentType]
-        idx = _view(gl, blob, sp.indices.bufferView, itype, sp.count, 1)[:, 0]
-        out[idx] = _view(gl, blob, sp.values.bufferView, dtype, sp.count, width)
-    return out
+    """An accessor as stored (integers stay integers, in float64), sparse values applied."""
+    return accessor_array(gl, blob, index, stored=True)
 
 
 def value(gl, blob, index) -> np.ndarray:
     """An accessor's values as a reader sees them: normalized integers mapped to [-1, 1] / [0, 1]."""
-    acc = gl.accessors[index]
-    raw = decode(gl, blob, index)
-    if acc.normalized:
-        top = {5122: 32767.0, 5121: 255.0, 5123: 65535.0, 5120: 127.0}[acc.componentType]
-        return np.maximum(raw.astype(np.float64) / top, -1.0)
-    return raw.astype(np.float64)
+    return accessor_array(gl, blob, index)
 
 
 class Avatar:

@@ -247,9 +247,9 @@ def read_back(tmp_path_factory):
         (block,) = [b for b in result.score.blocks if b.kind == "sign"]
         apex = 0.5 * (block.start + block.end)
         out[name] = (result, path, apex)
-        jobs.append({"file": str(path), "times": [apex, *GRID * result.score.duration]})
-    three = jsbridge.viewer_batch(jobs)
-    babylon = jsbridge.viewer_batch(jobs, engine="babylon")
+        jobs.append({"file": str(path), "times": [apex, *GRID * result.score.duration], "render": False})
+    three = jsbridge.viewer_batch(jobs, timeout=120)     # 120 samples: a loaded machine takes over 30 s
+    babylon = jsbridge.viewer_batch(jobs, timeout=120, engine="babylon")
     for (name, (result, path, apex)), job, other in zip(out.items(), three["results"], babylon["results"]):
         out[name] = (result, path, apex, job["samples"][0], job["samples"][1:], other["samples"])
     return out

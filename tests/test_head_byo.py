@@ -16,7 +16,7 @@ from azeec.gltf.avatar import load_avatar
 from azeec.compiler import Options, compile_source
 from azeec.pipeline.joints import find_rig, multiply
 from conftest import ROOT, run_cli
-from test_head import FORWARD, _file_rotations, _rotate
+from test_head import FORWARD, _file_rotations, _rotate, _world
 
 sys.path.insert(0, str(ROOT / "tests" / "avatars"))
 import builders  # noqa: E402
@@ -52,16 +52,6 @@ def with_skeleton(avatar: Path, names: dict[str, str], vrm: bool = False, tilted
     out = avatar.with_name(avatar.stem + "-rig.glb")
     gl.save_binary(str(out))
     return out
-
-
-def _world(gltf: dict, local: dict[int, np.ndarray], node: int) -> np.ndarray:
-    parents = {c: i for i, n in enumerate(gltf["nodes"]) for c in n.get("children", ())}
-    q = np.array([0.0, 0.0, 0.0, 1.0])
-    while node is not None:
-        own = local.get(node, np.array(gltf["nodes"][node].get("rotation", [0, 0, 0, 1]), dtype=float))
-        q = multiply(np.asarray(own, dtype=float), q)
-        node = parents.get(node)
-    return q
 
 
 def _turn_of(gltf, local, node) -> np.ndarray:

@@ -18,7 +18,7 @@ import pytest
 from azeec.gltf.avatar import builtin_avatar_bytes, load_avatar
 from conftest import cli
 from azeec.base.diagnostics import CompileError
-from azeec.gltf.safety import uri_problem
+from azeec.gltf.container import uri_problem
 
 ROOT = Path(__file__).resolve().parent.parent
 FULL = bool(os.environ.get("AZEEC_FULL_LIMITS"))

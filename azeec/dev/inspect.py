@@ -5,43 +5,27 @@ the compiler's intentions.
 """
 from __future__ import annotations
 
+import dataclasses
+import json
 from dataclasses import dataclass
 
 import numpy as np
+import pygltflib
 
-COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
-WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
-NORMALIZE = {np.int8: 127.0, np.uint8: 255.0, np.int16: 32767.0, np.uint16: 65535.0}
+from azeec.gltf import container
+
+def accessor_array(doc, blob: bytes, index: int, stored: bool = False) -> np.ndarray:
+    """Accessor `index` of a pygltflib document, decoded by the container: float64, (count, width);
+    `stored`: normalized integers as the file stores them."""
+    return container.decode(_plain(doc.accessors[index]), [_plain(v) for v in doc.bufferViews or []], blob,
+                            normalize=not stored)
 
 
-def accessor_array(doc, blob: bytes, index: int) -> np.ndarray:
-    """Decode an accessor, dense or sparse, to float64 of shape (count, width)."""
-    acc = doc.accessors[index]
-    dtype = COMPONENTS[acc.componentType]
-    width = WIDTH[acc.type]
-    if acc.bufferView is not None:
-        view = doc.bufferViews[acc.bufferView]
-        start = (view.byteOffset or 0) + (acc.byteOffset or 0)
-        item = np.dtype(dtype).itemsize * width
-        stride = view.byteStride or item
-        raw = np.frombuffer(blob, dtype=np.uint8, count=stride * (acc.count - 1) + item if acc.count else 0,
-                            offset=start)
-        rows = np.lib.stride_tricks.as_strided(raw, shape=(acc.count, item), strides=(stride, 1)) if acc.count else raw
-        out = np.frombuffer(np.ascontiguousarray(rows).tobytes(), dtype=dtype).reshape(acc.count, width).astype(float)
-    else:
-        out = np.zeros((acc.count, width))
-    if acc.sparse is not None:
-        s = acc.sparse
-        iv = doc.bufferViews[s.indices.bufferView]
-        idx = np.frombuffer(blob, dtype=COMPONENTS[s.indices.componentType], count=s.count,
-                            offset=(iv.byteOffset or 0) + (s.indices.byteOffset or 0))
-        vv = doc.bufferViews[s.values.bufferView]
-        vals = np.frombuffer(blob, dtype=dtype, count=s.count * width,
-                             offset=(vv.byteOffset or 0) + (s.values.byteOffset or 0)).reshape(s.count, width)
-        out[idx.astype(np.int64)] = vals
-    if acc.normalized and dtype in NORMALIZE:
-        out = np.maximum(out / NORMALIZE[dtype], -1.0)
-    return out
+def _plain(obj):
+    """A pygltflib object as the JSON it stands for (unset fields left out)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _plain(v) for f in dataclasses.fields(obj) if (v := getattr(obj, f.name)) is not None}
+    return obj
 
 
 @dataclass
@@ -79,9 +63,10 @@ class WeightTrack:
 
 
 def read_glb(data: bytes):
-    import pygltflib
-    doc = pygltflib.GLTF2.load_from_bytes(data)
-    return doc, doc.binary_blob() or b""
+    """(a pygltflib document, for its attribute access, and buffer 0) of a .glb azeec wrote,
+    split by the container."""
+    document = container.read_glb(data)
+    return pygltflib.GLTF2.from_json(json.dumps(document.gltf), infer_missing=True), document.blob
 
 
 def weight_tracks(doc, blob: bytes, animation: int = 0) -> list[WeightTrack]:

@@ -1,10 +1,11 @@
 """Small headless renderer for azeec glb files (moderngl with EGL, no display needed).
 
-Morph targets and linear blend skinning (a glTF skin posed by per-joint rotations)
-are applied on the CPU with numpy, normals are recomputed after posing, and the face is lit by a key and a fill light with vertex colours times
-the material base colour.  Used by `tools/avatar/sheet.py` for the morph contact
-sheet; moderngl and PIL are imported inside functions so that importing azeec
-stays light.
+The file is read by the glTF container; morph targets and linear blend skinning (a glTF
+skin posed by per-joint rotations) are applied on the CPU with numpy, normals are
+recomputed after posing, and the face is lit by a key and a fill light with vertex
+colours times the material base colour.  Used by `tools/avatar/sheet.py` and
+`tools/sheet.py` for the contact sheets.  moderngl and PIL are the optional `render`
+extra: they are imported where the drawing is, so the posing runs without them.
 """
 from __future__ import annotations
 
@@ -13,40 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
-_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
-_NORMALISE = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
-
-
-def read_accessor(gl, blob: bytes, index: int) -> np.ndarray:
-    """Decode accessor `index` to a dense array, sparse entries applied."""
-    acc = gl.accessors[index]
-    width = _WIDTH[acc.type]
-    dtype = np.dtype(_COMPONENTS[acc.componentType])
-
-    def view_array(view_index, offset, dt, count, w):
-        bv = gl.bufferViews[view_index]
-        start = (bv.byteOffset or 0) + (offset or 0)
-        stride = bv.byteStride or dt.itemsize * w
-        if stride == dt.itemsize * w:
-            return np.frombuffer(blob, dt, count * w, start).reshape(count, w)
-        rows = np.lib.stride_tricks.as_strided(
-            np.frombuffer(blob, np.uint8, offset=start), (count, dt.itemsize * w), (stride, 1))
-        return rows.copy().view(dt).reshape(count, w)
-
-    if acc.bufferView is None:
-        out = np.zeros((acc.count, width), dtype)
-    else:
-        out = view_array(acc.bufferView, acc.byteOffset, dtype, acc.count, width).copy()
-    if acc.sparse is not None:
-        sp = acc.sparse
-        idx = view_array(sp.indices.bufferView, sp.indices.byteOffset, np.dtype(_COMPONENTS[sp.indices.componentType]),
-                         sp.count, 1)[:, 0]
-        out[idx.astype(np.int64)] = view_array(sp.values.bufferView, sp.values.byteOffset, dtype, sp.count, width)
-    if acc.normalized and acc.componentType in _NORMALISE:
-        out = out.astype(np.float32) / _NORMALISE[acc.componentType]
-    return out
-
+from azeec.gltf import container
 
 @dataclass
 class Primitive:
@@ -151,59 +119,61 @@ class Model:
 
 
 def load_model(glb_path: str | Path) -> Model:
-    import pygltflib
+    doc = container.read_glb(Path(glb_path).read_bytes(), str(glb_path))
+    gltf = doc.gltf
 
-    gl = pygltflib.GLTF2().load(str(glb_path))
-    blob = gl.binary_blob()
-    meshes = gl.meshes or []
-    mesh = next((m for m in meshes if any(p.targets for p in m.primitives)), meshes[0])
-    skin = _skin(gl, blob, meshes.index(mesh))
+    def read(index: int) -> np.ndarray:
+        return container.accessor_array(gltf, doc.blob, index)
+
+    meshes = gltf.get("meshes") or []
+    mesh = next((m for m in meshes if any(p.get("targets") for p in m["primitives"])), meshes[0])
+    skin = _skin(gltf, read, meshes.index(mesh))
+    materials = gltf.get("materials") or []
     prims = []
-    for p in mesh.primitives:
-        pos = read_accessor(gl, blob, p.attributes.POSITION).astype(np.float32)
-        if p.indices is not None:
-            tris = read_accessor(gl, blob, p.indices).reshape(-1, 3).astype(np.int64)
+    for p in mesh["primitives"]:
+        attributes = p["attributes"]
+        pos = read(attributes["POSITION"]).astype(np.float32)
+        if p.get("indices") is not None:
+            tris = read(p["indices"]).reshape(-1, 3).astype(np.int64)
         else:
             tris = np.arange(len(pos)).reshape(-1, 3)
         base = [1.0, 1.0, 1.0]
-        if p.material is not None and gl.materials[p.material].pbrMetallicRoughness:
-            base = (gl.materials[p.material].pbrMetallicRoughness.baseColorFactor or base)[:3]
-        if p.attributes.COLOR_0 is not None:
-            col = read_accessor(gl, blob, p.attributes.COLOR_0)[:, :3].astype(np.float32)
+        if p.get("material") is not None and materials[p["material"]].get("pbrMetallicRoughness"):
+            base = (materials[p["material"]]["pbrMetallicRoughness"].get("baseColorFactor") or base)[:3]
+        if "COLOR_0" in attributes:
+            col = read(attributes["COLOR_0"])[:, :3].astype(np.float32)
         else:
             col = np.ones((len(pos), 3), np.float32)
-        targets = []
-        for t in p.targets or []:
-            ti = t["POSITION"] if isinstance(t, dict) else t.POSITION
-            targets.append(read_accessor(gl, blob, ti).astype(np.float32))
+        targets = [read(t["POSITION"]).astype(np.float32) for t in p.get("targets") or []]
         joints = weights = None
-        if skin is not None and p.attributes.JOINTS_0 is not None and p.attributes.WEIGHTS_0 is not None:
-            joints = read_accessor(gl, blob, p.attributes.JOINTS_0).astype(np.int64)
-            weights = read_accessor(gl, blob, p.attributes.WEIGHTS_0).astype(np.float64)
+        if skin is not None and "JOINTS_0" in attributes and "WEIGHTS_0" in attributes:
+            joints = read(attributes["JOINTS_0"]).astype(np.int64)
+            weights = read(attributes["WEIGHTS_0"]).astype(np.float32).astype(np.float64)  # as a float32 GPU has them
         prims.append(Primitive(pos, tris, col * np.array(base, np.float32), targets, joints, weights))
-    names = list((mesh.extras or {}).get("targetNames", []))
+    names = list((mesh.get("extras") or {}).get("targetNames", []))
     return Model(prims, names, skin)
 
 
-def _skin(gl, blob: bytes, mesh: int) -> Skin | None:
+def _skin(gltf: dict, read, mesh: int) -> Skin | None:
     """The skin of the first node that draws `mesh` with one, with the file's rest nodes."""
-    owner = next((n for n in gl.nodes or [] if n.mesh == mesh and n.skin is not None), None)
+    all_nodes = gltf.get("nodes") or []
+    owner = next((n for n in all_nodes if n.get("mesh") == mesh and n.get("skin") is not None), None)
     if owner is None:
         return None
-    gskin = gl.skins[owner.skin]
-    parents = {c: i for i, n in enumerate(gl.nodes) for c in n.children or []}
-    nodes = [Node(n.name or f"node{i}", parents.get(i),
-                  np.array(n.translation or [0.0, 0.0, 0.0], np.float64),
-                  np.array(n.rotation or [0.0, 0.0, 0.0, 1.0], np.float64),
-                  np.array(n.scale or [1.0, 1.0, 1.0], np.float64),
-                  np.array(n.matrix, np.float64).reshape(4, 4).T if n.matrix else None)
-             for i, n in enumerate(gl.nodes)]
-    if gskin.inverseBindMatrices is not None:
-        ibm = read_accessor(gl, blob, gskin.inverseBindMatrices).astype(np.float64).reshape(-1, 4, 4)
+    gskin = gltf["skins"][owner["skin"]]
+    parents = {c: i for i, n in enumerate(all_nodes) for c in n.get("children") or []}
+    nodes = [Node(n.get("name") or f"node{i}", parents.get(i),
+                  np.array(n.get("translation") or [0.0, 0.0, 0.0], np.float64),
+                  np.array(n.get("rotation") or [0.0, 0.0, 0.0, 1.0], np.float64),
+                  np.array(n.get("scale") or [1.0, 1.0, 1.0], np.float64),
+                  np.array(n["matrix"], np.float64).reshape(4, 4).T if n.get("matrix") else None)
+             for i, n in enumerate(all_nodes)]
+    if gskin.get("inverseBindMatrices") is not None:
+        ibm = read(gskin["inverseBindMatrices"]).reshape(-1, 4, 4)
         ibm = np.transpose(ibm, (0, 2, 1))      # glTF matrices are column-major
     else:
-        ibm = np.tile(np.eye(4), (len(gskin.joints), 1, 1))
-    return Skin(nodes, list(gskin.joints), ibm)
+        ibm = np.tile(np.eye(4), (len(gskin["joints"]), 1, 1))
+    return Skin(nodes, list(gskin["joints"]), ibm)
 
 
 def vertex_normals(pos: np.ndarray, tris: np.ndarray) -> np.ndarray:
@@ -265,7 +235,7 @@ _CTX = {}
 
 
 def _context():
-    import moderngl
+    import moderngl   # optional: the `render` extra
 
     if "ctx" not in _CTX:
         ctx = moderngl.create_context(standalone=True, backend="egl")
@@ -283,7 +253,7 @@ def render_face(model, weights: dict[str, float] | None = None, size: tuple[int,
                 rotations: dict[str, object] | None = None):
     """Render `model` (a Model or a glb path) with morph `weights` and joint `rotations`
     (local quaternions by node name, for a skinned mesh) to a PIL image."""
-    from PIL import Image
+    from PIL import Image   # optional: the `render` extra
 
     if not isinstance(model, Model):
         model = load_model(model)
@@ -320,7 +290,7 @@ def render_face(model, weights: dict[str, float] | None = None, size: tuple[int,
 
 def contact_sheet(tiles, columns: int = 4, label_height: int = 34, background=(255, 255, 255)):
     """Grid of (label, image) tiles; a label may hold two lines separated by a newline."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw, ImageFont   # optional: the `render` extra
 
     tw = max(im.width for _, im in tiles)
     th = max(im.height for _, im in tiles)

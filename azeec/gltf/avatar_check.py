@@ -6,11 +6,12 @@ import sys
 
 from azeec.base.diagnostics import CompileError, render, shown
 from azeec.data.profiles import APPROX, EXACT, MISSING, describe, plan
+from azeec.gltf.avatar import load_avatar
+from azeec.pipeline.joints import BONES, find_rig
 
 
 def report(avatar, the_plan, rig=None) -> dict:
     counts = the_plan.counts()
-    from azeec.pipeline.joints import BONES
     joints = {"rig": rig.name if rig else None,
               "bones": {b: [{"node": j.node, "name": j.name, "share": j.share} for j in (rig.bones.get(b, ()) if rig
                                                                                          else ())] for b in BONES}}
@@ -30,12 +31,9 @@ def report(avatar, the_plan, rig=None) -> dict:
 
 
 def run(args) -> int:
-    from azeec.gltf.avatar import load_avatar
-
     try:
         avatar = load_avatar(args.avatar)
         the_plan = plan(avatar, args.profile, args.profile_file)
-        from azeec.pipeline.joints import find_rig
         rig = find_rig(avatar.gltf, args.profile_file)
     except CompileError as exc:
         for d in exc.diagnostics:

@@ -5,20 +5,24 @@ each driven node gets a channel with full weight vectors; morphs the
 utterance does not use stay at zero. Mostly-zero outputs are stored as sparse
 accessors, which keeps the animation small.
 
-Which targets a morph drives comes from a profile (azeec/profiles.py): every mesh
+Which targets a morph drives comes from a profile (azeec/data/profiles.py): every mesh
 node carrying a mapped target gets its own channel, so separate face, brow, teeth
 and tongue meshes move together. The avatar's JSON is copied as it is; only
 `asset.generator`, the buffer and the appended views, accessors and animation change.
 """
 from __future__ import annotations
 
+import base64
+import json
 from dataclasses import dataclass
 
 import numpy as np
 
 from azeec import __version__
-from azeec.gltf.avatar import Avatar, MorphTarget
 from azeec.base.diagnostics import CompileError, Diagnostic, error, warning
+from azeec.data.profiles import MISSING, plan as make_plan
+from azeec.gltf.avatar import Avatar, MorphTarget
+from azeec.gltf.container import glb_bytes, split
 from azeec.pipeline.keys import Keyframes
 
 GENERATOR = f"azeec {__version__}"
@@ -38,8 +42,6 @@ def bind(avatar: Avatar, keyframes: Keyframes, profile: str | None = None, profi
     `uses(morph)` names the rule applications that drive a morph (for W301). `known`: the
     leading rows that are AZee morphs (the rows after them are bound by with_eye_looks).
     """
-    from azeec.data.profiles import MISSING, plan as make_plan
-
     plan = plan or make_plan(avatar, profile, profile_file)
     bindings = []
     by_node = {n.node: n for n in plan.nodes}
@@ -134,8 +136,6 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
                joint_rotations=()) -> bytes:
     """The avatar's document, untouched, plus one animation: one weights channel per bound node,
     and a rotation channel per (node, key times, local quaternions) of `joint_rotations`."""
-    from azeec.gltf.avatar import glb_bytes
-
     # The avatar's own objects are shared, never changed: only the lists that
     # grow are copied, and the objects that change (asset, buffer) are new.
     doc = dict(avatar.gltf)
@@ -222,16 +222,9 @@ FLOAT, UNSIGNED_SHORT, UNSIGNED_INT = 5126, 5123, 5125
 def embedded_gltf(glb: bytes) -> bytes:
     """The same document as a .gltf: JSON, its one buffer embedded as a base64 data URI, so
     it stays one file that is written whole or not at all."""
-    import base64
-    import json
-    import struct
-
-    length = struct.unpack_from("<I", glb, 12)[0]
-    doc = json.loads(glb[20:20 + length])
-    rest = glb[20 + length:]
+    doc, chunk = split(glb, "the file")
     if doc.get("buffers"):
-        size = doc["buffers"][0]["byteLength"]
-        blob = rest[8:8 + size] if len(rest) >= 8 else b""
+        blob = (chunk or b"")[:doc["buffers"][0]["byteLength"]]
         doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(blob).decode("ascii")
     return (json.dumps(doc, separators=(",", ":"), ensure_ascii=False) + "\n").encode("utf-8")
 

@@ -1,28 +1,23 @@
-"""Checks on glTF files azeec did not write (a user's --avatar), before any of
-their numbers are trusted.
+"""Checks on glTF documents azeec did not write (a user's --avatar), before any of
+their numbers are trusted; they run on what the container read (azeec/gltf/container.py,
+which also checks the GLB chunk lengths, E503).
 
-Every length a file declares is checked against the file itself: the GLB
-header's total length and each chunk's length against the bytes present, each
+Every length a document declares is checked against the bytes present: each
 buffer's byteLength against its data, each bufferView against its buffer, each
 accessor (and sparse accessor) against its bufferView. URIs are refused unless
-they are `data:` URIs or relative paths that stay inside the file's folder.
+the container's policy allows them (`data:` URIs, relative paths inside the folder).
 Before any of that, `check_schema` holds every object azeec reads (nodes, meshes,
 primitives, buffers, views, accessors, images, animations, extensions, VRM
 expressions) to the JSON types the glTF schema gives them (E505).
-The functions return diagnostics (E502 URI, E503 container, E504 ranges, E505 types);
-`check_*_or_raise` raise them as one CompileError.
+The functions return diagnostics (E502 URI, E504 ranges, E505 types);
+`raise_if` raises them as one CompileError.
 """
 from __future__ import annotations
 
-import struct
-from pathlib import PurePosixPath
-from urllib.parse import unquote
-
 from azeec.base.diagnostics import CompileError, Diagnostic, error
+from azeec.base.limits import MAX_GAIN
+from azeec.gltf.container import COMPONENT_BYTES, TYPE_COMPONENTS, URI_HINT, uri_problem
 
-GLB_MAGIC, JSON_CHUNK, BIN_CHUNK = b"glTF", 0x4E4F534A, 0x004E4942
-COMPONENT_BYTES = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
-TYPE_COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 MAX_REPORTED = 20   # a hostile file can be wrong everywhere; say so, briefly
 
 
@@ -31,28 +26,6 @@ def _count(value) -> int | None:
     if isinstance(value, bool) or not isinstance(value, int) or value < 0:
         return None
     return value
-
-
-def uri_problem(uri) -> str | None:
-    """Why a URI is refused, or None: only data: URIs and relative paths inside the folder."""
-    if not isinstance(uri, str):
-        return "it is not a string"
-    if uri.startswith("data:"):
-        return None
-    path = unquote(uri)
-    head = path.split("/")[0]
-    if "\x00" in path:
-        return "it holds a NUL character"
-    if path.startswith(("/", "\\")) or "\\" in path or (len(head) >= 2 and head[1] == ":"):
-        return "absolute paths are not followed"
-    if ":" in head:
-        return f"the {head.split(':')[0]!r} scheme is not followed (only data: URIs and relative paths)"
-    depth = 0
-    for part in PurePosixPath(path).parts:
-        depth += -1 if part == ".." else (0 if part == "." else 1)
-        if depth < 0:
-            return "it points outside the avatar's folder"
-    return None
 
 
 def check_uris(gltf: dict, source: str) -> list[Diagnostic]:
@@ -65,41 +38,8 @@ def check_uris(gltf: dict, source: str) -> list[Diagnostic]:
                 if why:
                     shown = repr(item["uri"]) if isinstance(item["uri"], str) and len(item["uri"]) < 120 else "..."
                     found.append(error("E502", f"{source}: refusing {kind[:-1]} {i} URI {shown}: {why}",
-                                       hint="keep buffers and images next to the .gltf, or pack it as a .glb"))
+                                       hint=URI_HINT))
     return found
-
-
-def check_container(raw: bytes, source: str) -> list[Diagnostic]:
-    """A GLB's header and chunk lengths against the bytes present."""
-    if raw[:4] != GLB_MAGIC:
-        return []
-
-    def bad(why: str) -> list[Diagnostic]:
-        return [error("E503", f"{source}: malformed GLB: {why}",
-                      hint="re-export the avatar; lengths written in a .glb must match the file")]
-    if len(raw) < 12:
-        return bad(f"the file has {len(raw)} bytes, a GLB header needs 12")
-    _, version, length = struct.unpack_from("<4sII", raw, 0)
-    if version != 2:
-        return bad(f"GLB version {version}, azeec reads version 2")
-    if length != len(raw):
-        return bad(f"the header declares {length} bytes, the file has {len(raw)}")
-    offset, index = 12, 0
-    while offset < length:
-        if offset + 8 > length:
-            return bad(f"chunk {index} has a truncated header at byte {offset}")
-        size, kind = struct.unpack_from("<II", raw, offset)
-        if offset + 8 + size > length:
-            return bad(f"chunk {index} declares {size} bytes, only {length - offset - 8} remain")
-        if index == 0 and kind != JSON_CHUNK:
-            return bad("the first chunk is not the JSON chunk")
-        if index == 1 and kind != BIN_CHUNK:
-            return bad("the second chunk is not a BIN chunk")
-        offset += 8 + size
-        index += 1
-    if index == 0:
-        return bad("no JSON chunk")
-    return []
 
 
 def check_ranges(gltf: dict, buffer_sizes: list[int], source: str) -> list[Diagnostic]:
@@ -300,8 +240,6 @@ def check_schema(gltf: dict, source: str) -> list[Diagnostic]:
 
 def _check_vrm(vrm, fits, bad) -> None:
     """VRM 1.0 expressions: the only part of VRMC_vrm azeec reads."""
-    from azeec.base.limits import MAX_GAIN
-
     if not isinstance(vrm, dict):
         bad("extensions.VRMC_vrm", "an object", vrm)
         return

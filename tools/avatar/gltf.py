@@ -14,11 +14,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pygltflib as g
 
+from azeec.gltf.container import NORMALIZED_MAX, dequantize
 from tools.avatar.mesh import vertex_normals
 
 GENERATOR = "azeec avatar build"
-SHORT_MAX = 32767.0
+SHORT_MAX = NORMALIZED_MAX[g.SHORT]
 ROUGHNESS = {"skin": 0.55, "eyes": 0.08, "teeth": 0.3, "gums": 0.5, "tongue": 0.45}
 
 
@@ -37,10 +39,6 @@ def quantise_delta(values: np.ndarray) -> np.ndarray:
     return np.clip(np.round(values * SHORT_MAX), -SHORT_MAX, SHORT_MAX).astype(np.int16)
 
 
-def dequantise_delta(q: np.ndarray) -> np.ndarray:
-    return np.maximum(q.astype(np.float64) / SHORT_MAX, -1.0)
-
-
 def _pad4(b: bytes) -> bytes:
     return b + b"\0" * (-len(b) % 4)
 
@@ -49,8 +47,6 @@ def write_glb(parts: dict, names: list[str], targets: list[dict], path: Path, *,
               copyright: str, extras: dict, skeleton: Skeleton | None = None) -> dict:
     """targets[k][part] = (indices, values (m, 3) float64 metres) or None (the target does not move
     the part).  Returns size statistics."""
-    import pygltflib as g
-
     blob = bytearray()
     views: list = []
     accessors: list = []
@@ -110,7 +106,7 @@ def write_glb(parts: dict, names: list[str], targets: list[dict], path: Path, *,
                 continue
             idx, val = t
             stored = quantise_delta(val) if quantise else val.astype(np.float32)
-            read = dequantise_delta(stored).astype(np.float32) if quantise else stored
+            read = dequantize(stored, g.SHORT).astype(np.float32) if quantise else stored
             dense = np.zeros_like(pos)
             dense[idx] = read
             index_view = view(idx.astype(np.uint16).tobytes())

@@ -153,26 +153,27 @@ class Face:
 
     @classmethod
     def load(cls, path: Path = GLB, correctives: Path = CORRECTIVES) -> "Face":
-        import pygltflib
+        from azeec.gltf import container
 
-        from azeec.dev.render import read_accessor
+        doc = container.read_glb(Path(path).read_bytes(), str(path))
 
-        gl = pygltflib.GLTF2().load(str(path))
-        blob = gl.binary_blob()
-        (mesh,) = [m for m in gl.meshes if any(p.targets for p in m.primitives)]
-        names = list(mesh.extras["targetNames"])
+        def read(index: int) -> np.ndarray:
+            return container.accessor_array(doc.gltf, doc.blob, index)
+
+        (mesh,) = [m for m in doc.gltf["meshes"] if any(p.get("targets") for p in m["primitives"])]
+        names = list(mesh["extras"]["targetNames"])
         bases, normals, offsets, deltas = [], [], [], []
         start = 0
-        for p in mesh.primitives:
-            pos = read_accessor(gl, blob, p.attributes.POSITION).astype(np.float64)
+        for p in mesh["primitives"]:
+            pos = read(p["attributes"]["POSITION"])
             bases.append(pos)
-            normals.append(read_accessor(gl, blob, p.attributes.NORMAL).astype(np.float64))
+            normals.append(read(p["attributes"]["NORMAL"]))
             offsets.append(start)
             start += len(pos)
-            deltas.append([read_accessor(gl, blob, t["POSITION"]).astype(np.float64) for t in p.targets])
+            deltas.append([read(t["POSITION"]) for t in p["targets"]])
         targets = np.stack([np.vstack([d[k] for d in deltas]) for k in range(len(names))])
         points = {name: np.array([offsets[prim] + v for prim, v in where], dtype=np.int64)
-                  for name, where in mesh.extras["landmarks"].items()}
+                  for name, where in mesh["extras"]["landmarks"].items()}
         return cls(names, np.vstack(bases), np.vstack(normals), targets, points, load_correctives(correctives))
 
     def weights_vector(self, weights: dict[str, float], correctives: bool = True) -> np.ndarray:

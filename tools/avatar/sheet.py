@@ -18,7 +18,7 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from azeec import render  # noqa: E402
+from azeec.dev import render  # noqa: E402
 from tools.avatar import landmarks  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]

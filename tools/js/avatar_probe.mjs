@@ -9,48 +9,23 @@
 // Prints {renderer, info, steps: [{positions?, screenshot?}]}. Exit codes: 0 ok, 1 a step failed,
 // 2 usage, 3 timeout or browser failure.
 import fs from 'node:fs';
-import http from 'node:http';
-import os from 'node:os';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
-import { chromium } from 'playwright-core';
+import { close, inside, launch, serve } from './browser.mjs';
 
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 const THREE_DIR = path.join(HERE, 'node_modules', 'three');
-const CHROMIUM = process.env.AZEEC_CHROMIUM || '/usr/bin/chromium';
-const ARGS = ['--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--disable-background-networking',
-  '--disable-component-update', '--disable-sync', '--no-first-run', '--disable-quic', '--no-default-browser-check'];
-const MIME = { '.html': 'text/html', '.js': 'text/javascript', '.glb': 'model/gltf-binary' };
-
-function serve(file) {
-  const server = http.createServer((req, res) => {
-    const url = new URL(req.url, 'http://x');
-    let target = null;
-    if (url.pathname === '/') target = path.join(HERE, 'avatar_probe.html');
-    else if (url.pathname === '/avatar.glb') target = file;
-    else if (url.pathname.startsWith('/three/')) {
-      const p = path.resolve(THREE_DIR, '.' + decodeURIComponent(url.pathname.slice('/three'.length)));
-      if (p.startsWith(THREE_DIR + path.sep)) target = p;
-    }
-    fs.readFile(target ?? '', (err, data) => {
-      if (err) { res.writeHead(404).end(); return; }
-      res.writeHead(200, { 'content-type': MIME[path.extname(target)] ?? 'application/octet-stream' }).end(data);
-    });
-  });
-  return new Promise((resolve, reject) => {
-    server.once('error', reject);
-    server.listen(0, '127.0.0.1', () => resolve(server));
-  });
-}
 
 async function run(job, state) {
-  state.server = await serve(path.resolve(job.file));
+  const file = path.resolve(job.file);
+  state.server = await serve((pathname) => {
+    if (pathname === '/') return path.join(HERE, 'avatar_probe.html');
+    if (pathname === '/avatar.glb') return file;
+    return pathname.startsWith('/three/') ? inside(THREE_DIR, pathname.slice('/three'.length)) : null;
+  });
   const base = `http://127.0.0.1:${state.server.address().port}`;
-  state.profile = fs.mkdtempSync(path.join(os.tmpdir(), 'azeec-probe-'));
-  const [w, h] = job.size ?? [512, 512];
-  state.context = await chromium.launchPersistentContext(state.profile, {
-    executablePath: CHROMIUM, headless: true, args: ARGS, viewport: { width: w, height: h } });
-  const page = state.context.pages()[0] ?? await state.context.newPage();
+  const [width, height] = job.size ?? [512, 512];
+  const page = await launch(state, 'azeec-probe-', { width, height });
   const errors = [];
   page.on('pageerror', (e) => errors.push(String(e)));
   await page.goto(base + '/');
@@ -94,16 +69,7 @@ async function main() {
     return 3;
   } finally {
     clearTimeout(timer);
-    await Promise.race([state.context?.close().catch(() => {}), new Promise((r) => setTimeout(r, 5000))]);
-    state.server?.close();
-    if (state.profile) {
-      try {
-      fs.rmSync(state.profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 100 });
-    } catch {
-      // Chromium may still be writing its profile as it exits (a loaded machine): a leftover
-      // temporary folder is no reason to fail the check.
-    }
-    }
+    await close(state);
   }
   await new Promise((resolve) => process.stdout.write(JSON.stringify(out) + '\n', resolve));
   return 0;

@@ -11,32 +11,16 @@
 //   {"op": "screenshot", "path": "out.png"}
 //   {"op": "log"}                             -> page errors and URLs requested since the last goto
 // Answers: {"ok": true, "value": ...} or {"ok": false, "error": "..."}. EOF on stdin closes it.
-import fs from 'node:fs';
-import os from 'node:os';
-import path from 'node:path';
 import readline from 'node:readline';
-import { chromium } from 'playwright-core';
-
-const CHROMIUM = process.env.AZEEC_CHROMIUM || '/usr/bin/chromium';
-// The flags of shared/research/ecosystem.md §4: SwiftShader WebGL2, nothing phones home.
-const CHROMIUM_ARGS = [
-  '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync',
-  '--no-first-run', '--disable-quic', '--no-default-browser-check',
-];
+import { close, launch } from './browser.mjs';
 
 const width = Number(process.env.AZEEC_PAGE_WIDTH || 1280);
 const height = Number(process.env.AZEEC_PAGE_HEIGHT || 800);
-const profile = fs.mkdtempSync(path.join(os.tmpdir(), 'azeec-page-'));
-let context;
+const state = {};
 const log = { errors: [], requests: [] };
 
 async function open() {
-  context = await chromium.launchPersistentContext(profile, {
-    executablePath: CHROMIUM, headless: true, args: [...CHROMIUM_ARGS, `--window-size=${width},${height}`],
-    viewport: { width, height },
-  });
-  const page = context.pages()[0] ?? await context.newPage();
+  const page = await launch(state, 'azeec-page-', { width, height, windowSize: true });
   page.on('pageerror', (e) => log.errors.push(String(e)));
   page.on('console', (m) => { if (m.type() === 'error') log.errors.push(m.text()); });
   page.on('request', (r) => log.requests.push(r.url().slice(0, 200)));
@@ -115,12 +99,6 @@ async function main() {
 try {
   await main();
 } finally {
-  await Promise.race([context?.close().catch(() => {}), new Promise((r) => setTimeout(r, 5000))]);
-  try {
-    fs.rmSync(profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 100 });
-  } catch {
-    // Chromium may still be writing its profile as it exits (a loaded machine): a leftover
-    // temporary folder is no reason to fail the check.
-  }
+  await close(state);
 }
 process.exit(0);

@@ -10,11 +10,9 @@
 // One file prints {renderer, clips, samples}; --jobs prints {renderer, results: [{file, ...}]}.
 // Exit codes: 0 ok, 1 a file failed to load or sample, 2 usage, 3 timeout or browser failure.
 import fs from 'node:fs';
-import http from 'node:http';
-import os from 'node:os';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
-import { chromium } from 'playwright-core';
+import { CHROMIUM, close, inside, launch, serve } from './browser.mjs';
 
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 // Each engine: its page, and the package folders the page may load (by URL prefix).
@@ -28,15 +26,6 @@ const ENGINES = {
     },
   },
 };
-const CHROMIUM = process.env.AZEEC_CHROMIUM || '/usr/bin/chromium';
-// Flags from shared/research/ecosystem.md §4: SwiftShader WebGL2, nothing phones home.
-// Playwright adds --headless and --no-sandbox itself.
-const CHROMIUM_ARGS = [
-  '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync',
-  '--no-first-run', '--disable-quic', '--no-default-browser-check', '--window-size=400,300',
-];
-const MIME = { '.html': 'text/html', '.js': 'text/javascript', '.mjs': 'text/javascript', '.glb': 'model/gltf-binary', '.json': 'application/json', '.wasm': 'application/wasm' };
 
 class UsageError extends Error {}
 
@@ -88,38 +77,19 @@ function parseArgs(argv) {
 
 // Serves only the engine's page, its package files and the job files (by index): nothing else on disk.
 function startServer(jobs, engine) {
-  const server = http.createServer((req, res) => {
-    const url = new URL(req.url, 'http://x');
-    let file = null;
-    const prefix = Object.keys(engine.serve).find((p) => url.pathname.startsWith(p));
-    if (url.pathname === '/') file = path.join(HERE, engine.page);
-    else if (prefix) {
-      const dir = engine.serve[prefix];
-      const p = path.resolve(dir, '.' + decodeURIComponent(url.pathname.slice(prefix.length - 1)));
-      if (p.startsWith(dir + path.sep)) file = p;
-    } else {
-      const m = /^\/files\/(\d+)\.glb$/.exec(url.pathname);
-      if (m && jobs[Number(m[1])]) file = jobs[Number(m[1])].file;
-    }
-    fs.readFile(file ?? '', (err, data) => {
-      if (err) { res.writeHead(404).end(); return; }
-      res.writeHead(200, { 'content-type': MIME[path.extname(file)] ?? 'application/octet-stream' }).end(data);
-    });
-  });
-  return new Promise((resolve, reject) => {
-    server.once('error', reject);
-    server.listen(0, '127.0.0.1', () => resolve(server));
+  return serve((pathname) => {
+    const prefix = Object.keys(engine.serve).find((p) => pathname.startsWith(p));
+    if (pathname === '/') return path.join(HERE, engine.page);
+    if (prefix) return inside(engine.serve[prefix], pathname.slice(prefix.length - 1));
+    const m = /^\/files\/(\d+)\.glb$/.exec(pathname);
+    return m && jobs[Number(m[1])] ? jobs[Number(m[1])].file : null;
   });
 }
 
 async function runJobs(jobs, engine, state) {
   state.server = await startServer(jobs, engine);
   const base = `http://127.0.0.1:${state.server.address().port}`;
-  state.profile = fs.mkdtempSync(path.join(os.tmpdir(), 'azeec-chromium-'));
-  state.context = await chromium.launchPersistentContext(state.profile, {
-    executablePath: CHROMIUM, headless: true, args: CHROMIUM_ARGS, viewport: { width: 400, height: 300 },
-  });
-  const page = state.context.pages()[0] ?? await state.context.newPage();
+  const page = await launch(state, 'azeec-chromium-', { width: 400, height: 300, windowSize: true });
   const pageErrors = [];
   page.on('pageerror', (e) => pageErrors.push(String(e)));
   page.on('console', (m) => { if (m.type() === 'error') pageErrors.push(m.text()); });
@@ -149,20 +119,6 @@ async function runJobs(jobs, engine, state) {
   return { renderer, results };
 }
 
-async function cleanup(state) {
-  // A close that hangs must not keep us alive: the exit handler of playwright kills the browser.
-  await Promise.race([state.context?.close().catch(() => {}), new Promise((r) => setTimeout(r, 5000))]);
-  state.server?.close();
-  if (state.profile) {
-    try {
-      fs.rmSync(state.profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 100 });
-    } catch {
-      // Chromium may still be writing its profile as it exits (a loaded machine): a leftover
-      // temporary folder is no reason to fail the check.
-    }
-  }
-}
-
 async function main() {
   let args;
   try {
@@ -188,7 +144,7 @@ async function main() {
     return 3;
   } finally {
     clearTimeout(timer);
-    await cleanup(state);
+    await close(state);
   }
   const failed = out.results.filter((r) => r.error);
   for (const r of failed) console.error(`viewer.mjs: ${r.file}: ${r.error}`);
