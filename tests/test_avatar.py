@@ -1,8 +1,9 @@
 """The shipped avatar avatars/makehuman-bust.glb: structure, compactness and morph quality.
 
-Reads the file with pygltflib and decodes its accessors with azeec's one decoder
-(azeec/gltf/container.py, through azeec.dev.inspect), as the other read-back tests do.  Face regions come from morphsets/azee94-recipes.toml.  The
-rebuild test downloads the source wheels: run it with AZEEC_AVATAR_BUILD_TEST=1.
+Reads the file with azeec's one glTF container (azeec/gltf/container.py, through
+azeec.dev.inspect, as the other read-back tests do).  Face regions come from
+morphsets/azee94-recipes.toml.  The rebuild test downloads the source wheels: run it
+with AZEEC_AVATAR_BUILD_TEST=1.
 """
 from __future__ import annotations
 
@@ -11,10 +12,9 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
-import pygltflib
 import pytest
 
-from azeec.dev.inspect import accessor_array
+from azeec.dev.inspect import accessor_array, read_glb
 
 ROOT = Path(__file__).resolve().parent.parent
 GLB = ROOT / "avatars" / "makehuman-bust.glb"
@@ -56,8 +56,7 @@ def value(gl, blob, index) -> np.ndarray:
 
 class Avatar:
     def __init__(self, path: Path):
-        self.gl = pygltflib.GLTF2().load(str(path))
-        self.blob = self.gl.binary_blob()
+        self.gl, self.blob = read_glb(path.read_bytes())
         (self.mesh,) = [m for m in self.gl.meshes if any(p.targets for p in m.primitives)]
         prims = self.mesh.primitives
         self.base = np.vstack([value(self.gl, self.blob, p.attributes.POSITION) for p in prims])
@@ -107,7 +106,7 @@ def magnitude(d: np.ndarray) -> np.ndarray:
 
 def test_size_and_asset():
     assert GLB.stat().st_size <= 2 * 1024 * 1024
-    gl = pygltflib.GLTF2().load(str(GLB))
+    gl, _ = read_glb(GLB.read_bytes())
     assert gl.asset.generator == "azeec avatar build"
     assert not gl.animations
 
