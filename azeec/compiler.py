@@ -23,7 +23,8 @@ from azeec.language.parse import parse
 from azeec.language.syntax import Module
 from azeec.pipeline.blinks import with_blinks
 from azeec.pipeline.joints import eye_morph_curves, find_rig, local_rotations, missing_bone_warnings
-from azeec.pipeline.keys import Keyframes, RotationKeys, bone_keys, cubic_keys, linear_keys, sampled_keys
+from azeec.pipeline.joint_keys import RotationKeys, bone_keys
+from azeec.pipeline.keys import KeyOptions, Keyframes, place_keys
 from azeec.pipeline.resolve import resolve
 from azeec.pipeline.schedule import DEFAULT_COMBINE, Timeline, schedule
 from azeec.pipeline.score import Score
@@ -104,15 +105,15 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
         timeline = schedule(score, library, morphset, options.link_gap, combine_file)
     diagnostics += timeline.diagnostics
 
+    key_options = KeyOptions(options.interpolation, options.sample_fps)
+
     def keys_of(timeline: Timeline) -> Keyframes:
         with clock("keys"):
-            if options.sample_fps:
-                return sampled_keys(timeline, options.sample_fps)
-            return cubic_keys(timeline) if options.interpolation == "cubic" else linear_keys(timeline)
+            return place_keys(timeline, key_options)
     if options.sample_fps:
         _sampling_within_budget(timeline, options.sample_fps)
     keyframes = keys_of(timeline)
-    rotations = bone_keys(timeline)
+    rotations = bone_keys(timeline, key_options)
     glb = None
     if export:
         with clock("avatar load"):

@@ -98,7 +98,8 @@ class Message:
             raise TypeError(f"{self.code.code} {self.text!r} has its hint in the table")
         return Diagnostic(self.code.code, self.code.severity, self.text.format(**fields), at,
                           self.hint.format(**fields) if self.hint is not None else hint, tuple(notes),
-                          labels=tuple(labels), fields=tuple(fields.items()), verbatim=self.verbatim)
+                          labels=tuple(labels), verbatim=self.verbatim,   # an exception as its text: no traceback kept
+                          fields=tuple((k, str(v) if isinstance(v, BaseException) else v) for k, v in fields.items()))
 
 
 class CompileError(Exception):

@@ -324,6 +324,7 @@ unknown_combine_key = Message(E404, "unknown key {key!r} in {what}", hint="{sugg
 
 E405 = Code("E405", ERROR, "a malformed motion template")
 bad_motion_template = Message(E405, "{problem}")
+unknown_motion_key = Message(E405, "unknown key {key!r} in {what}", hint="{suggestion}")
 
 E501 = Code("E501", ERROR, "not a readable glTF file")
 not_gltf = Message(E501, "{source} is not a readable glTF file: {why}")
