@@ -97,11 +97,11 @@ class StageClock:
 
 
 def run_stages(text: str, file: str, options=None, output: Path | None = None) -> tuple[dict, dict]:
-    """One real compile_source run, split by stage, run as the command line runs it
-    (limits.run_deep); returns (seconds per stage, info).
+    """One real compile_source run, split by stage, with the collector paused as the
+    command line runs it; returns (seconds per stage, info).
     The grammar's tables are built first, as the parse would build them the first time in a
     process (GRAMMAR); "compile_source (rest)" is compile_source's own time outside the stages."""
-    from azeec.base.limits import run_deep
+    from azeec.base.limits import collector_paused
     from azeec.base.output import write_atomic
     from azeec.compiler import Options, compile_source
     from azeec.language.parse import detect_notation, parser
@@ -110,7 +110,8 @@ def run_stages(text: str, file: str, options=None, output: Path | None = None) -
     start = time.perf_counter()
     with clock(GRAMMAR):
         parser(detect_notation(text) if options.notation == "auto" else options.notation)
-    result = run_deep(compile_source, text, file, options, clock=clock)   # as `azeec` runs it: collector paused
+    with collector_paused():                 # as `azeec` runs it (limits.run_deep)
+        result = compile_source(text, file, options, clock=clock)
     total = time.perf_counter() - start
     times = dict(clock.times)
     times["compile_source (rest)"] = total - sum(times.values())

@@ -19,7 +19,8 @@ from azeec.base.diagnostics import CompileError
 from azeec.compiler import compile_source
 from azeec.dev.inspect import read_glb, weight_tracks
 from azeec.pipeline.keys import LINEAR_TOLERANCE
-from azeec.data.profiles import facs_key, load_profile, plan
+from azeec.data.plan import plan
+from azeec.data.profiles import facs_key, load_profile
 from conftest import ROOT, run_cli
 
 sys.path.insert(0, str(ROOT / "tests" / "avatars"))
@@ -304,7 +305,7 @@ def test_avatar_check_unreadable_avatar(tmp_path):
 def test_a_cached_plan_is_always_this_avatars(tmp_path, arkit, monkeypatch):
     """plan() keeps the last avatar's plan in azeec's cache; another avatar, or another
     forced profile, never gets it."""
-    from azeec.data.profiles import _plan
+    from azeec.data.plan import _plan
     monkeypatch.setenv("AZEEC_CACHE_DIR", str(tmp_path / "cache"))
     expected = {"builtin": {"exact": 94, "approx": 0, "missing": 0},
                 "blender": {"exact": 14, "approx": 17, "missing": 63}}

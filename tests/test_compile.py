@@ -266,7 +266,7 @@ def test_no_process_trick_is_reachable_from_the_library_api():
     tricks = {"os._exit", "gc.disable", "gc.freeze", "sys.setrecursionlimit", "threading.stack_size", "run_deep"}
     for path in files:
         tree = ast.parse(open(path, encoding="utf-8").read())
-        own = {"run_deep", "_collector_paused"} if path.endswith("limits.py") else set()   # defined there
+        own = {"run_deep", "collector_paused"} if path.endswith("limits.py") else set()   # defined there
         called = {ast.unparse(node.func) for top in tree.body if getattr(top, "name", None) not in own
                   for node in ast.walk(top) if isinstance(node, ast.Call)}
         assert not called & tricks, path

@@ -6,7 +6,8 @@ import re
 import pytest
 
 from azeec.base.diagnostics import CompileError
-from azeec.language.fmt import comments, format_text
+from azeec.language.comments import comments
+from azeec.language.fmt import format_text
 from azeec.language.parse import detect_notation, parse
 from azeec.language.syntax import shape
 from conftest import ROOT, cli, run_cli

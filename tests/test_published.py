@@ -166,7 +166,7 @@ def test_check_reports_an_unknown_morph_in_an_unused_rule_of_a_rules_file(tmp_pa
 def test_resolve_evaluates_checked_nodes_without_reading_operators_again(monkeypatch):
     """The library's operators are read once, when it loads: compiling an application
     checks the utterance only, not the rule bodies."""
-    from azeec.data import checker
+    from azeec.data import natives
     from azeec.compiler import compile_source
     from azeec.data.library import load_library
     from azeec.data.nodes import KeyNode, SyncNode
@@ -178,12 +178,10 @@ def test_resolve_evaluates_checked_nodes_without_reading_operators_again(monkeyp
     assert [m.morph for m in key.fixed[2].morphs] == ["AU12", "AU16", "AU26", "AU27", "AU15"]
     read = []
     for name in ("_key", "_sync", "_morph", "_cstr"):
-        original = getattr(checker.Checker, name)
-        monkeypatch.setattr(checker.Checker, name, lambda self, *a, _o=original, _n=name: read.append(_n) or _o(self, *a))
-    monkeypatch.setitem(checker.NATIVES, "key", checker.Checker._key)
-    monkeypatch.setitem(checker.NATIVES, "sync", checker.Checker._sync)
-    monkeypatch.setitem(checker.NATIVES, "morph", checker.Checker._morph)
-    monkeypatch.setitem(checker.NATIVES, "cstr", checker.Checker._cstr)
+        original = getattr(natives.NativeChecks, name)
+        monkeypatch.setattr(natives.NativeChecks, name,
+                            lambda self, *a, _o=original, _n=name: read.append(_n) or _o(self, *a))
+        monkeypatch.setitem(natives.NATIVES, name[1:], getattr(natives.NativeChecks, name))
     result = compile_source("no-worries(big-threatening(hot()))\n", "u.azee", export=False)
     assert len(result.score.face_blocks()) >= 3
     assert read == [], f"operators read again at compile time: {read}"

@@ -6,9 +6,19 @@ traceback; docs/diagnostics.md ("Limits") lists them with measured costs.
 from __future__ import annotations
 
 import contextlib
+import errno
 import gc
+import os
+import stat
 import sys
 import threading
+
+try:
+    import resource
+except ImportError:     # not on Windows: no ulimit -v to size the stack for
+    resource = None
+
+from azeec.base.diagnostics import CompileError, Span, error
 
 MAX_FILE_BYTES = 10 * 1024 * 1024   # an .azee source, a lexicon or a template file (E008)
 MAX_NESTING = 10_000                # levels of nesting in one expression (E007)
@@ -27,10 +37,11 @@ HEADROOM_BYTES = 320 * 1024 * 1024
 
 
 @contextlib.contextmanager
-def _collector_paused():
-    """A compile allocates hundreds of thousands of small objects that reference counting
-    frees and that form no cycles; the cyclic collector would only rescan them, over and
-    over (15 % of a 10,000-rule compile). It is paused for the compile and resumed after."""
+def collector_paused():
+    """Around a front end's compile (run_deep; bench/): a compile allocates hundreds of
+    thousands of small objects that reference counting frees and that form no cycles; the
+    cyclic collector would only rescan them, over and over (15 % of a 10,000-rule compile).
+    It is paused for the compile and resumed after, as the caller had it."""
     was_enabled = gc.isenabled()
     gc.disable()
     try:
@@ -55,7 +66,7 @@ def run_deep(fn, *args, **kwargs):
 
     def body():
         try:
-            with _collector_paused():
+            with collector_paused():
                 outcome["value"] = fn(*args, **kwargs)
         except BaseException as exc:  # re-raised in the calling thread
             outcome["error"] = exc
@@ -79,7 +90,7 @@ def run_deep(fn, *args, **kwargs):
             threading.stack_size(previous)
     if worker is None:
         sys.setrecursionlimit(own_limit)
-        with _collector_paused():
+        with collector_paused():
             return fn(*args, **kwargs)
     while worker.is_alive():
         worker.join(0.2)   # stays interruptible by Ctrl-C
@@ -90,16 +101,16 @@ def run_deep(fn, *args, **kwargs):
 
 def _address_space_left() -> int | None:
     """Bytes of address space this process may still map (ulimit -v), or None."""
+    if resource is None:
+        return None
     try:
-        import os
-        import resource
         soft, _ = resource.getrlimit(resource.RLIMIT_AS)
         if soft == resource.RLIM_INFINITY:
             return None
         with open("/proc/self/statm", encoding="ascii") as statm:
             used = int(statm.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
         return soft - used
-    except (ImportError, OSError, ValueError, IndexError):
+    except (OSError, ValueError, IndexError):
         return None
 
 
@@ -126,12 +137,6 @@ def read_input(path, limit: int, what: str = "", dir_fd: int | None = None) -> b
     """A user's file, opened once: without blocking (a FIFO is refused, not waited
     for), checked as a regular file of at most `limit` bytes on the descriptor
     that is then read. E301 unreadable or not a file, E008 too large."""
-    import errno
-    import os
-    import stat
-
-    from azeec.base.diagnostics import CompileError, error
-
     label = f"{what} {path}" if what else str(path)
     flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0) | (os.O_NOFOLLOW if dir_fd is not None else 0)
     try:
@@ -168,7 +173,6 @@ def read_input(path, limit: int, what: str = "", dir_fd: int | None = None) -> b
 
 
 def _too_large(label: str, path, limit: int):
-    from azeec.base.diagnostics import CompileError, Span, error
     size = f"{limit // (1024 * 1024)} MB" if limit >= 1024 * 1024 else f"{limit // 1024} KB"
     return CompileError(error("E008", f"{label} is larger than {size}", Span(str(path), 1, 1),
                               hint="split it into several files" if limit == MAX_FILE_BYTES else None))
@@ -177,8 +181,6 @@ def _too_large(label: str, path, limit: int):
 def read_text(path, what: str = "", limit: int = MAX_FILE_BYTES) -> str:
     """A user's text file (source, lexicon, rules, profile), or a diagnostic:
     E301 unreadable, E302 not UTF-8 (at its line:col), E008 too large."""
-    from azeec.base.diagnostics import CompileError, Span, error
-
     label = f"{what} {path}" if what else str(path)
     raw = read_input(path, limit, what)
     try:

@@ -19,6 +19,8 @@ import threading
 from contextlib import contextmanager
 from pathlib import Path
 
+from azeec.base.resources import installed_roots
+
 _LOCK = threading.RLock()
 _LIVE: set[str] = set()       # temporary files not yet renamed or removed
 _ABORTED = False
@@ -58,8 +60,6 @@ def refusal(outputs: list[Path], inputs: list[Path], read: dict[tuple[int, int],
     """Why these outputs must not be written (E303), or None: an output that is an
     input (named, or any file the compile read: `read` holds their device and
     inode), two outputs that are one file, or an output inside azeec's own data."""
-    from azeec.base.resources import installed_roots
-
     for i, target in enumerate(outputs):
         for other in outputs[:i]:
             if same_file(other, target) or os.path.abspath(other) == os.path.abspath(target):

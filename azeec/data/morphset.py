@@ -5,6 +5,7 @@ import dataclasses
 import functools
 import itertools
 import re
+import tomllib
 from dataclasses import dataclass, field
 
 from azeec.base import cache
@@ -86,8 +87,6 @@ def load_morphset(name: str = "azee94") -> MorphSet:
 
 
 def parse_morphset(text: str, file: str) -> MorphSet:
-    import tomllib
-
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -129,8 +128,6 @@ def expand(pattern: str) -> list[str]:
 
 def parse_correctives(text: str, file: str, morphset: MorphSet) -> tuple[Corrective, ...]:
     """`[corrective."AU1+AU4"] aus = ["AU1", "AU4"]` entries, each naming morphs of the set."""
-    import tomllib
-
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

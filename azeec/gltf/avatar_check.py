@@ -5,7 +5,8 @@ import json
 import sys
 
 from azeec.base.diagnostics import CompileError, render, shown
-from azeec.data.profiles import APPROX, EXACT, MISSING, describe, plan
+from azeec.data.plan import describe, plan
+from azeec.data.profiles import APPROX, EXACT, MISSING
 
 
 def report(avatar, the_plan, rig=None) -> dict:

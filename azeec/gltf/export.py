@@ -38,7 +38,8 @@ def bind(avatar: Avatar, keyframes: Keyframes, profile: str | None = None, profi
     `uses(morph)` names the rule applications that drive a morph (for W301). `known`: the
     leading rows that are AZee morphs (the rows after them are bound by with_eye_looks).
     """
-    from azeec.data.profiles import MISSING, plan as make_plan
+    from azeec.data.plan import plan as make_plan
+    from azeec.data.profiles import MISSING
 
     plan = plan or make_plan(avatar, profile, profile_file)
     bindings = []

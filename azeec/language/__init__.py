@@ -1,4 +1,5 @@
 """The language: AZee text in both notations (grammar/*.lark) read by parse into one
-syntax tree (syntax) with a source span on every node, and fmt, which prints that tree
-back in either notation. It knows the shape of AZee, not what any rule means.
+syntax tree (syntax) with a source span on every node, built as lark reduces (build);
+and fmt, which prints that tree back in either notation (printers), its comments kept
+where they were written (comments). It knows the shape of AZee, not what any rule means.
 """

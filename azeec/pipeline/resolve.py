@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 from azeec.data import nodes as n
 from azeec.language import syntax as ast
-from azeec.data.checker import Checker, carried_morph, key_motion, option_problem
+from azeec.data.checker import Checker
+from azeec.data.natives import carried_morph, key_motion, option_problem
 from azeec.base.diagnostics import CompileError, Diagnostic, Span, error, warning
 from azeec.pipeline.joints import animated
 from azeec.data.library import DEFAULT_SIGN_DURATION, Library
