@@ -20,7 +20,7 @@ from pathlib import Path
 from azeec.base import cache
 from azeec.base.diagnostics import CompileError, error
 from azeec.base.limits import MAX_GAIN, MAX_PROFILE_BYTES, read_text
-from azeec.data.library import unknown_keys
+from azeec.data.tomlfile import unknown_keys
 from azeec.data.morphset import MorphSet, load_morphset
 from azeec.base.resources import data
 
