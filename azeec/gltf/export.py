@@ -20,7 +20,8 @@ import numpy as np
 
 from azeec import __version__
 from azeec.base.diagnostics import CompileError, Diagnostic, error, warning
-from azeec.data.profiles import MISSING, plan as make_plan
+from azeec.data.plan import plan as make_plan
+from azeec.data.profiles import MISSING
 from azeec.gltf.avatar import Avatar, MorphTarget
 from azeec.gltf.container import glb_bytes, split
 from azeec.pipeline.keys import Keyframes
