@@ -6,9 +6,17 @@ traceback; docs/diagnostics.md ("Limits") lists them with measured costs.
 from __future__ import annotations
 
 import contextlib
+import errno
 import gc
+import os
+import stat
 import sys
 import threading
+
+try:
+    import resource
+except ImportError:     # not on Windows: no ulimit -v to size the stack for
+    resource = None
 
 from azeec.base.diagnostics import CompileError, Span
 from azeec.base.diagnostics import codes as diag
@@ -30,10 +38,11 @@ HEADROOM_BYTES = 320 * 1024 * 1024
 
 
 @contextlib.contextmanager
-def _collector_paused():
-    """A compile allocates hundreds of thousands of small objects that reference counting
-    frees and that form no cycles; the cyclic collector would only rescan them, over and
-    over (15 % of a 10,000-rule compile). It is paused for the compile and resumed after."""
+def collector_paused():
+    """Around a front end's compile (run_deep; bench/): a compile allocates hundreds of
+    thousands of small objects that reference counting frees and that form no cycles; the
+    cyclic collector would only rescan them, over and over (15 % of a 10,000-rule compile).
+    It is paused for the compile and resumed after, as the caller had it."""
     was_enabled = gc.isenabled()
     gc.disable()
     try:
@@ -58,7 +67,7 @@ def run_deep(fn, *args, **kwargs):
 
     def body():
         try:
-            with _collector_paused():
+            with collector_paused():
                 outcome["value"] = fn(*args, **kwargs)
         except BaseException as exc:  # re-raised in the calling thread
             outcome["error"] = exc
@@ -82,7 +91,7 @@ def run_deep(fn, *args, **kwargs):
             threading.stack_size(previous)
     if worker is None:
         sys.setrecursionlimit(own_limit)
-        with _collector_paused():
+        with collector_paused():
             return fn(*args, **kwargs)
     while worker.is_alive():
         worker.join(0.2)   # stays interruptible by Ctrl-C
@@ -93,16 +102,16 @@ def run_deep(fn, *args, **kwargs):
 
 def _address_space_left() -> int | None:
     """Bytes of address space this process may still map (ulimit -v), or None."""
+    if resource is None:
+        return None
     try:
-        import os
-        import resource
         soft, _ = resource.getrlimit(resource.RLIMIT_AS)
         if soft == resource.RLIM_INFINITY:
             return None
         with open("/proc/self/statm", encoding="ascii") as statm:
             used = int(statm.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
         return soft - used
-    except (ImportError, OSError, ValueError, IndexError):
+    except (OSError, ValueError, IndexError):
         return None
 
 
@@ -129,10 +138,6 @@ def read_input(path, limit: int, what: str = "", dir_fd: int | None = None) -> b
     """A user's file, opened once: without blocking (a FIFO is refused, not waited
     for), checked as a regular file of at most `limit` bytes on the descriptor
     that is then read. E301 unreadable or not a file, E008 too large."""
-    import errno
-    import os
-    import stat
-
     label = f"{what} {path}" if what else str(path)
     flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0) | (os.O_NOFOLLOW if dir_fd is not None else 0)
     try:

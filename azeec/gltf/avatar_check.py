@@ -6,7 +6,8 @@ import sys
 
 from azeec.base.diagnostics import CompileError
 from azeec.base.diagnostics.render import as_json, render, shown
-from azeec.data.profiles import APPROX, EXACT, MISSING, describe, plan
+from azeec.data.plan import describe, plan
+from azeec.data.profiles import APPROX, EXACT, MISSING
 from azeec.gltf.avatar import load_avatar
 from azeec.pipeline.joints import BONES, find_rig
 
