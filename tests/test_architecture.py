@@ -102,7 +102,6 @@ def test_no_import_cycles():
     assert not cycles, cycles
 
 
-@pytest.mark.xfail(reason="until the house step's module splits land (run with --runxfail)", strict=False)
 @pytest.mark.parametrize("folder", RUNTIME)
 def test_runtime_modules_stay_small(folder):
     paths = [PACKAGE / "compiler.py"] if folder == "compiler" else sorted((PACKAGE / folder).rglob("*.py"))

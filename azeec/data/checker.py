@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from azeec.base.diagnostics import Diagnostic, did_you_mean
+from azeec.base.diagnostics import Diagnostic, Label, did_you_mean
 from azeec.base.diagnostics import codes as diag
 from azeec.data import nodes as n
 from azeec.data.natives import NATIVES, NativeChecks
@@ -149,6 +149,7 @@ class Checker(NativeChecks):
         problems: list[Diagnostic] = []
         unknown = [a for a in expr.args if a.name is not None and a.name not in by_name]
         named = {a.name for a in expr.args if a.name is not None}
+        defined = (Label(rule.span, "defined here", in_text=False),)   # for an editor; the text stays as it was
         for arg in expr.args:
             if arg.name is None:
                 continue

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from azeec.base.diagnostics import Span, did_you_mean
+from azeec.base.diagnostics import Diagnostic, Span, did_you_mean
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_DURATION
 from azeec.data import nodes as n

@@ -17,7 +17,7 @@ from __future__ import annotations
 from azeec.base.diagnostics import CompileError, Diagnostic
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_GAIN
-from azeec.gltf.container import COMPONENT_BYTES, TYPE_COMPONENTS, URI_HINT, uri_problem
+from azeec.gltf.container import COMPONENT_BYTES, TYPE_COMPONENTS, uri_problem
 
 MAX_REPORTED = 20   # a hostile file can be wrong everywhere; say so, briefly
 
