@@ -9,10 +9,11 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable
 from contextlib import AbstractContextManager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
-from azeec.base.diagnostics import CompileError, Diagnostic, Sources, Span, error
+from azeec.base.diagnostics import CompileError, Diagnostic, Sources, Span
+from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_PROFILE_BYTES, MAX_SAMPLES, read_text, text_read
 from azeec.data.library import load_library, set_combine
 from azeec.data.morphset import load_morphset
@@ -91,9 +92,8 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
     with clock("parse"):
         module = parse(text, file, options.notation)
     if not module.utterances:
-        raise CompileError(error("E013", "nothing to animate: the file holds no utterance" +
-                                 (" (only comments)" if text.strip() else " (it is empty)"), Span(file, 1, 1),
-                                 hint="write an utterance, such as big-threatening(hot())"))
+        raise CompileError(diag.nothing_to_animate(Span(file, 1, 1),
+                                                   why="only comments" if text.strip() else "it is empty"))
     with clock("resolve"):
         score = resolve(module, library, morphset, {file}, rest=options.rest)
     diagnostics += score.diagnostics
@@ -151,10 +151,8 @@ def _sampling_within_budget(timeline: Timeline, fps: float) -> None:
     """E116 before --sample builds its keys: a row of samples per moving morph."""
     samples = (timeline.duration * fps + 2) * max(1, len(timeline.curves))
     if samples > MAX_SAMPLES:
-        raise CompileError(error(
-            "E116", f"--sample {fps:g} over {timeline.duration:g} s of {len(timeline.curves)} morphs would make "
-            f"{samples:,.0f} samples, more than {MAX_SAMPLES:,}",
-            hint="sample fewer frames per second, or leave out --sample (exact CUBICSPLINE curves)"))
+        raise CompileError(diag.too_many_samples(fps=fps, duration=timeline.duration, morphs=len(timeline.curves),
+                                                 samples=samples, limit=MAX_SAMPLES))
 
 
 def compile_file(path: Path, options: Options = Options(), sources: Sources | None = None,

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from azeec.base.diagnostics import Diagnostic, did_you_mean, error, warning
+from azeec.base.diagnostics import Diagnostic, Label, did_you_mean
+from azeec.base.diagnostics import codes as diag
 from azeec.data import nodes as n
 from azeec.data.natives import NATIVES, NativeChecks
 from azeec.language import syntax as ast
@@ -32,8 +33,8 @@ class Checker(NativeChecks):
         self.default_sign_duration = default_sign_duration
         self.diagnostics: list[Diagnostic] = []
 
-    def _error(self, *args, **kwargs) -> None:
-        self.diagnostics.append(error(*args, **kwargs))
+    def _error(self, diagnostic: Diagnostic) -> None:
+        self.diagnostics.append(diagnostic)
 
     # -- entry points ----------------------------------------------------------------
     def rule(self, rule: n.Rule) -> n.Rule:
@@ -74,9 +75,9 @@ class Checker(NativeChecks):
         if ref.name in n.SPACE_POINTS:
             return n.Const(n.Point(ref.name), ref.span, "^" + ref.name)
         known = sorted(scope or ())
-        self._error("E108", f"nothing is called ^{ref.name} here", ref.span,
-                    hint=did_you_mean(ref.name, known, quote="^")
-                    or (f"this rule's parameters are: {', '.join('^' + k for k in known)}" if known else None))
+        self._error(diag.unknown_reference(
+            ref.span, ref=ref.name, hint=did_you_mean(ref.name, known, quote="^")
+            or (f"this rule's parameters are: {', '.join('^' + k for k in known)}" if known else None)))
         return n.Const(None, ref.span, "^" + ref.name)
 
     def _carried_args(self, args, scope) -> tuple:
@@ -103,13 +104,13 @@ class Checker(NativeChecks):
                 return n.Const(n.Carried({"name": name}), expr.span, name)
         hint = did_you_mean(name, self.lib.names())
         if expr.args:
-            self._error("E101", f"unknown rule {name}", expr.span, hint=hint or "`azeec rules` lists the rules")
+            self._error(diag.unknown_rule(expr.span, name=name, hint=hint or "`azeec rules` lists the rules"))
             for arg in expr.args:
                 self.node(arg.value, scope)
             return n.Const(None, expr.span, name)
-        self.diagnostics.append(warning(
-            "W101", f"unknown sign {name}: played as a lexical sign of {self.default_sign_duration:g} s",
-            expr.span, hint=hint or "add it to a lexicon (--lexicon FILE) to give it a duration"))
+        self.diagnostics.append(diag.unknown_sign(
+            expr.span, name=name, seconds=self.default_sign_duration,
+            hint=hint or "add it to a lexicon (--lexicon FILE) to give it a duration"))
         return n.SignNode(name, False, None, expr.span)
 
     def _sign(self, expr: ast.Apply, scope, known: bool):
@@ -117,14 +118,12 @@ class Checker(NativeChecks):
         placement = None
         for i, arg in enumerate(expr.args):
             if i > 0 or (arg.name is not None and arg.name not in POINT_PARAMETERS):
-                self._error("E112", f"{expr.name} is a lexical sign: it takes at most a placement (a point)",
-                            arg.span, hint=f"write {expr.name}() or {expr.name}(^Rssp)")
+                self._error(diag.sign_with_arguments(arg.span, sign=expr.name))
                 continue
             placement = self._point(arg.value, scope)
             if not isinstance(placement, (n.Const, n.Param)) or (
                     isinstance(placement, n.Const) and not isinstance(placement.value, n.Point)):
-                self._error("E112", f"the placement of the sign {expr.name} must be a point of the signing space "
-                            f"(^Rssp, ^Lssp, ^Cssp or a name), found {ast.describe(arg.value)}", arg.span)
+                self._error(diag.placement_not_point_found(arg.span, sign=expr.name, found=ast.describe(arg.value)))
                 placement = None
         return n.SignNode(expr.name, known, placement, expr.span)
 
@@ -150,21 +149,24 @@ class Checker(NativeChecks):
         problems: list[Diagnostic] = []
         unknown = [a for a in expr.args if a.name is not None and a.name not in by_name]
         named = {a.name for a in expr.args if a.name is not None}
+        defined = (Label(rule.span, "defined here", in_text=False),)   # for an editor; the text stays as it was
         for arg in expr.args:
             if arg.name is None:
                 continue
             param = by_name.get(arg.name)
             if param is None:
                 missing = [p for p in names if p not in named and by_name[p].default is None]
-                problems.append(error(
-                    "E103", f"{rule.name} has no parameter {arg.name}", arg.span,
+                problems.append(diag.unknown_parameter(
+                    arg.span, rule=rule.name, arg=arg.name, labels=defined,
                     hint=did_you_mean(arg.name, missing) or did_you_mean(arg.name, names)
                     or f"expected {rule.signature()}"))
                 self.node(arg.value, scope)
             elif param.variadic:
                 items.append(self._argument(param, arg.value, scope))
             elif param.name in given:
-                problems.append(error("E110", f"argument {arg.name} of {rule.name} is given twice", arg.span))
+                first = next(a for a in expr.args if a.name == arg.name)
+                problems.append(diag.duplicate_argument(arg.span, arg=arg.name, rule=rule.name,
+                                                        labels=(Label(first.span, "first given here"),)))
             else:
                 given[param.name] = self._argument(param, arg.value, scope)
         free = [p for p in params if not p.variadic and p.name not in named]
@@ -177,19 +179,19 @@ class Checker(NativeChecks):
         elif rest:
             written = ", ".join(_written(a.value) if a.name is None else f"{a.name}: {_written(a.value)}"
                                 for a in expr.args)
-            problems.append(error(
-                "E104", f"{rule.name} takes {len(names)} argument{'s' * (len(names) != 1)}, given "
-                f"{len(expr.args)}: {written}", rest[0].span, hint=f"expected {rule.signature()}"))
+            problems.append(diag.too_many_arguments(rest[0].span, rule=rule.name, expected=len(names),
+                                                    plural="s" * (len(names) != 1), given=len(expr.args),
+                                                    arguments=written, signature=rule.signature(), labels=defined))
             for arg in rest:
                 self.node(arg.value, scope)
         if not unknown:   # a misspelt name is one error, not also a missing argument
             for param in params:
                 if param.default is None and not param.variadic and param.name not in given:
-                    problems.append(error("E102", f"{rule.name} needs its argument {param.name}", expr.span,
-                                          hint=f"expected {rule.signature()}"))
+                    problems.append(diag.missing_argument(expr.span, rule=rule.name, param=param.name,
+                                                          signature=rule.signature(), labels=defined))
             if variadic is not None and not items:
-                problems.append(error("E102", f"{rule.name} needs at least one {variadic.name}", expr.span,
-                                      hint=f"expected {rule.signature()}"))
+                problems.append(diag.missing_variadic(expr.span, rule=rule.name, param=variadic.name,
+                                                      signature=rule.signature(), labels=defined))
         self.diagnostics += problems
         bound = tuple((p.name, tuple(items) if p.variadic else given[p.name]) for p in params
                       if p.variadic or p.name in given)
@@ -201,8 +203,7 @@ class Checker(NativeChecks):
         value = self._point(expr, scope)
         if not isinstance(value, n.Param) and not (isinstance(value, n.Const) and isinstance(value.value, n.Point)):
             if not (isinstance(value, n.Const) and value.value is None):
-                self._error("E105", f"'{param.name} takes a point of the signing space (^Rssp, ^Lssp, ^Cssp or a "
-                            f"name), found {ast.describe(expr)}", expr.span)
+                self._error(diag.point_expected(expr.span, param=param.name, found=ast.describe(expr)))
             return n.Const(n.Point("Cssp"), expr.span, "Cssp")
         return value
 

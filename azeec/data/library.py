@@ -16,7 +16,8 @@ from azeec.base.limits import read_text
 from azeec.data import nodes as n
 from azeec.language import syntax as ast
 from azeec.data.checker import DEFAULT_SIGN_DURATION, POINT_PARAMETERS, Checker
-from azeec.base.diagnostics import CompileError, Diagnostic, Span, error, fold, warning
+from azeec.base.diagnostics import CompileError, Diagnostic, Span, fold
+from azeec.base.diagnostics import codes as diag
 from azeec.data.combine import Combine, read_combine
 from azeec.data.morphset import load_morphset
 from azeec.data.motions import MotionTemplate, read_motions
@@ -145,7 +146,7 @@ def _add_rules(lib: Library, text: str, file: str) -> list[str]:
             problems += exc.diagnostics
             continue
         if rule.name in NATIVE_OPERATORS:
-            problems.append(error("E402", f"{rule.name} is a native operator and cannot be redefined", rule.span))
+            problems.append(diag.native_redefined(rule.span, rule=rule.name))
             continue
         lib.rules[rule.name] = rule
         added.append(rule.name)
@@ -158,31 +159,28 @@ def _rule(definition: ast.Definition, group: str) -> Rule:
     """`azop 'p1 'nodefault 'p2 <default> 'p3 'variadic ... <body>`: named pairs, then the body."""
     items = list(definition.body.args)
     if not items:
-        raise CompileError(error("E402", f"the definition of {definition.name} has no body", definition.body.span))
+        raise CompileError(diag.definition_without_body(definition.body.span, definition=definition.name))
     *head, body = items
     params: list[RuleParam] = []
     for arg in head:
         if arg.name is None:
             if isinstance(arg.value, ast.Symbol):
-                raise CompileError(error("E402", f"parameter '{arg.value.name} needs 'nodefault, 'variadic or a "
-                                         "default value", arg.span))
-            raise CompileError(error("E402", f"expected a parameter name ('name) in azop, found "
-                                     f"{ast.describe(arg.value)}", arg.span))
+                raise CompileError(diag.parameter_without_default(arg.span, param=arg.value.name))
+            raise CompileError(diag.parameter_name_expected(arg.span, found=ast.describe(arg.value)))
         marker = arg.value.name if isinstance(arg.value, ast.Symbol) else None
         if marker == "variadic" and any(p.variadic for p in params):
-            raise CompileError(error("E402", f"{definition.name} has two variadic parameters", arg.span))
+            raise CompileError(diag.two_variadic_parameters(arg.span, definition=definition.name))
         default = None if marker in ("nodefault", "variadic") else arg.value
         point = arg.name in POINT_PARAMETERS or (isinstance(default, ast.Ref) and default.name in SPACE_POINTS)
         params.append(RuleParam(arg.name, default, marker == "variadic", point))
     if body.name is not None:
-        raise CompileError(error("E402", "the last item of azop must be the body", body.span))
+        raise CompileError(diag.azop_body_not_last(body.span))
     names = [p.name for p in params]
     if len(set(names)) != len(names):
-        raise CompileError(error("E402", f"{definition.name} declares a parameter twice", definition.span))
+        raise CompileError(diag.parameter_twice(definition.span, definition=definition.name))
     variadic = [i for i, p in enumerate(params) if p.variadic]
     if variadic and variadic[0] != len(params) - 1:
-        raise CompileError(error("E402", f"the variadic parameter of {definition.name} must come last",
-                                 definition.span))
+        raise CompileError(diag.variadic_not_last(definition.span, definition=definition.name))
     return Rule(definition.name, tuple(params), None, definition.doc, definition.span, group,
                 definition=definition)
 
@@ -222,16 +220,15 @@ def _add_signs(lib: Library, text: str, file: str) -> None:
     that fold together are reported (W104)."""
     lib.sources[file] = text
     doc = parse_toml(text, file)
-    problems = unknown_keys(doc, ("signs", "atoms"), text, file, "E403",
+    problems = unknown_keys(doc, ("signs", "atoms"), text, file, diag.unknown_lexicon_key,
                             "a lexicon (its tables are [signs] and [atoms])")
     if "signs" not in doc and "atoms" not in doc:
-        problems.append(error("E403", "the lexicon has no [signs] table, so it adds no sign", Span(file, 1, 1),
-                              hint="start the entries with a line [signs], then write gloss = seconds"))
+        problems.append(diag.lexicon_without_signs(Span(file, 1, 1)))
     if problems:
         raise CompileError(problems)
     signs = doc.get("signs", {})
     if not isinstance(signs, dict):
-        raise CompileError(error("E403", "the lexicon needs a [signs] table", key_span(text, file, "signs")))
+        raise CompileError(diag.signs_not_a_table(key_span(text, file, "signs")))
     lines = text.splitlines()
     problems: list[Diagnostic] = []
     mine: dict[str, str] = {}
@@ -243,15 +240,12 @@ def _add_signs(lib: Library, text: str, file: str) -> None:
         if isinstance(entry, bool) or not isinstance(entry, (int, float)) or not 0 < entry <= 60:
             line = line_of(lines, gloss)
             column = len(lines[line - 1]) - len(lines[line - 1].lstrip()) + 1 if lines else 1
-            problems.append(error("E403", f"sign {gloss!r} needs a duration in seconds between 0 and 60",
-                                  Span(file, line, column), hint=f"write {gloss} = 0.8"))
+            problems.append(diag.bad_sign_duration(Span(file, line, column), gloss=gloss))
             continue
         key = fold(gloss)
         if key in mine:
-            lib.diagnostics.append(warning(
-                "W104", f"the glosses {mine[key]} and {gloss} are the same once case and accents are folded "
-                f"({key}): a lookup of any other spelling finds {gloss}", Span(file, line_of(lines, gloss), 1),
-                hint="give one of them another gloss, or keep one entry"))
+            lib.diagnostics.append(diag.glosses_fold_together(Span(file, line_of(lines, gloss), 1), mine=mine[key],
+                                                              gloss=gloss, key=key))
         mine[key] = gloss
         earlier = lib.folded.get(key)
         if earlier is not None and earlier != gloss:
@@ -260,13 +254,12 @@ def _add_signs(lib: Library, text: str, file: str) -> None:
         lib.folded[key] = gloss
     atoms = doc.get("atoms", {})
     if not isinstance(atoms, dict) or not all(isinstance(v, str) for v in atoms.values()):
-        problems.append(error("E403", "[atoms] maps dotted atoms to glosses, e.g. \"nb-5\" = \"five\"",
-                              Span(file, line_of(lines, "[atoms]"), 1)))
+        problems.append(diag.atoms_not_a_table(Span(file, line_of(lines, "[atoms]"), 1)))
     else:
         for atom, gloss in atoms.items():
             if lib.sign(gloss) is None:
-                problems.append(error("E403", f"atom .{atom} stands for {gloss}, which is not a sign of the lexicon",
-                                      Span(file, line_of(lines, f'"{atom}"'), 1)))
+                problems.append(diag.atom_of_unknown_sign(Span(file, line_of(lines, f'"{atom}"'), 1), atom=atom,
+                                                          gloss=gloss))
             lib.atoms[atom] = gloss
     if problems:
         raise CompileError(problems)
@@ -323,9 +316,7 @@ def check_cycles(lib: Library) -> None:
                 continue
             if state.get(child) == 1:
                 cycle = path[path.index(child):] + [child]
-                problems.append(error("E107", "these rules expand into each other forever: " + " -> ".join(cycle),
-                                      lib.rules[child].span,
-                                      hint="a rule cannot use itself, directly or through other rules"))
+                problems.append(diag.rule_cycle(lib.rules[child].span, cycle=" -> ".join(cycle)))
             elif not state.get(child):
                 state[child] = 1
                 stack.append((child, iter(graph[child])))

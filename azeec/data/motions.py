@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-from azeec.base.diagnostics import CompileError, Span, error
+from azeec.base.diagnostics import CompileError, Span
+from azeec.base.diagnostics import codes as diag
 from azeec.data.tomlfile import line_of, parse_toml, unknown_keys
 
 KINDS = ("envelope", "bell", "oscillate", "alternate")
@@ -59,7 +60,7 @@ def read_motions(text: str, file: str) -> dict[str, MotionTemplate]:
     """Every [motion.NAME] table as a template; any other table or key is an error (E405)."""
     doc = parse_toml(text, file)
     lines = text.splitlines()
-    problems = unknown_keys(doc, ("motion",), text, file, "E405",
+    problems = unknown_keys(doc, ("motion",), text, file, diag.unknown_motion_key,
                             "the motion templates (their tables are [motion.NAME])")
     if problems:
         raise CompileError(problems)
@@ -67,8 +68,9 @@ def read_motions(text: str, file: str) -> dict[str, MotionTemplate]:
     for name, template in doc.get("motion", {}).items():
         problem = check_template(name, template) if isinstance(template, dict) else f"motion.{name} must be a table"
         if problem:
-            raise CompileError(error("E405", problem, Span(file, line_of(lines, f"[motion.{name}]"), 1)))
-        problems = unknown_keys(template, KEYS, text, file, "E405", f"motion template {name}", f"motion.{name}")
+            raise CompileError(diag.bad_motion_template(Span(file, line_of(lines, f"[motion.{name}]"), 1), problem=problem))
+        problems = unknown_keys(template, KEYS, text, file, diag.unknown_motion_key, f"motion template {name}",
+                                f"motion.{name}")
         if problems:
             raise CompileError(problems)
         motions[name] = MotionTemplate(**{k: float(v) if k in NUMBERS else v for k, v in template.items()})

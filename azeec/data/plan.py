@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from azeec.base import cache
-from azeec.base.diagnostics import CompileError, error
+from azeec.base.diagnostics import CompileError
+from azeec.base.diagnostics import codes as diag
 from azeec.data.morphset import MorphSet, load_morphset
 from azeec.data.profiles import (APPROX, EXACT, MISSING, RANK, Profile, Symbol, builtin_profiles, corrective_names,
                                  facs_other_symbols, load_profile_file, shipped_texts)
@@ -113,7 +114,7 @@ def _plan(avatar, profile: str | None, profile_file: Path | None, morphset: Morp
         chosen = [p for p in candidates if p.name == profile]
         if not chosen:
             names = sorted(p.name for p in candidates)
-            raise CompileError(error("E310", f"unknown profile {profile!r}", hint="profiles: " + ", ".join(names)))
+            raise CompileError(diag.unknown_profile(name=profile, hint="profiles: " + ", ".join(names)))
         forced = chosen[0]
     binds = getattr(avatar, "expressions", {}) or {}
     nodes = []

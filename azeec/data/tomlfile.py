@@ -5,10 +5,11 @@ from __future__ import annotations
 import re
 import tomllib
 
-from azeec.base.diagnostics import CompileError, Diagnostic, Span, did_you_mean, error
+from azeec.base.diagnostics import CompileError, Diagnostic, Message, Span, did_you_mean
+from azeec.base.diagnostics import codes as diag
 
 
-def parse_toml(text: str, file: str, code: str = "E403") -> dict:
+def parse_toml(text: str, file: str, malformed: Message = diag.malformed_lexicon_toml) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -17,7 +18,7 @@ def parse_toml(text: str, file: str, code: str = "E403") -> dict:
         if line is None:   # Python < 3.14: the position is only in the message
             found = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
             line, col = (int(found[1]), int(found[2])) if found else (1, 1)
-        raise CompileError(error(code, f"malformed TOML: {str(exc).split(' (at')[0]}", Span(file, line, col))) from None
+        raise CompileError(malformed(Span(file, line, col), why=str(exc).split(' (at')[0])) from None
 
 
 def key_span(text: str, file: str, key: str, table: str | None = None) -> Span:
@@ -38,12 +39,12 @@ def key_span(text: str, file: str, key: str, table: str | None = None) -> Span:
     return Span(file, 1, 1)
 
 
-def unknown_keys(doc: dict, allowed, text: str, file: str, code: str, what: str,
+def unknown_keys(doc: dict, allowed, text: str, file: str, unknown: Message, what: str,
                  table: str | None = None) -> list[Diagnostic]:
     """An error for each key of `doc` (the top of a TOML file, or one of its tables) that
     azeec would otherwise ignore: a misspelt key must not pass in silence."""
-    return [error(code, f"unknown key {key!r} in {what}", key_span(text, file, key, table),
-                  hint=did_you_mean(key, allowed) or "expected " + ", ".join(sorted(allowed)))
+    return [unknown(key_span(text, file, key, table), key=key, what=what,
+                    suggestion=did_you_mean(key, allowed) or "expected " + ", ".join(sorted(allowed)))
             for key in doc if key not in allowed]
 
 

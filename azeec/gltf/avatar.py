@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from azeec.base import limits
-from azeec.base.diagnostics import CompileError, error
+from azeec.base.diagnostics import CompileError
+from azeec.base.diagnostics import codes as diag
 from azeec.base.resources import data
 from azeec.data.profiles import fold
 from azeec.gltf import container, safety
@@ -67,7 +68,7 @@ def load_avatar(path: Path | None = None) -> Avatar:
             try:   # the folder, opened once: every buffer and image is opened from it, links refused
                 folder = os.open(Path(path).resolve().parent, os.O_RDONLY | os.O_DIRECTORY)
             except OSError as exc:
-                raise CompileError(error("E301", f"cannot open the folder of avatar {path}: {exc.strerror}")) from None
+                raise CompileError(diag.avatar_folder_unreadable(path=path, strerror=exc.strerror)) from None
         gltf, blob = container.gather_buffers(gltf, chunk, folder, source, limits.MAX_AVATAR_BYTES - len(raw))
     finally:
         if folder is not None:

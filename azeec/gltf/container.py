@@ -24,7 +24,8 @@ from urllib.parse import unquote
 import numpy as np
 
 from azeec.base import limits
-from azeec.base.diagnostics import CompileError, Diagnostic, error
+from azeec.base.diagnostics import CompileError, Diagnostic
+from azeec.base.diagnostics import codes as diag
 
 GLB_MAGIC, GLB_VERSION, JSON_CHUNK, BIN_CHUNK = b"glTF", 2, 0x4E4F534A, 0x004E4942
 ALIGN = 16          # each gathered buffer and image starts on a 16-byte boundary
@@ -54,8 +55,7 @@ def glb_problems(raw: bytes, source: str) -> list[Diagnostic]:
         return []
 
     def bad(why: str) -> list[Diagnostic]:
-        return [error("E503", f"{source}: malformed GLB: {why}",
-                      hint="re-export the avatar; lengths written in a .glb must match the file")]
+        return [diag.malformed_glb(source=source, why=why)]
     if len(raw) < 12:
         return bad(f"the file has {len(raw)} bytes, a GLB header needs 12")
     _, version, length = struct.unpack_from("<4sII", raw, 0)
@@ -85,7 +85,7 @@ def split(raw: bytes, source: str) -> tuple[dict, bytes | None]:
     """The JSON and the BIN chunk of a .glb, or the JSON of a .gltf (no chunk); E501 if
     either cannot be read."""
     def bad(why: str):
-        return CompileError(error("E501", f"{source} is not a readable glTF file: {why}"))
+        return CompileError(diag.not_gltf(source=source, why=why))
     if raw[:4] == GLB_MAGIC:
         if len(raw) < 20:
             raise bad("truncated GLB header")
@@ -194,7 +194,7 @@ def read_uri(uri: str, folder: int | None, source: str, what: str, budget: int) 
         try:
             payload = base64.b64decode(body, validate=False) if ";base64" in head else unquote(body).encode("latin-1")
         except (ValueError, UnicodeEncodeError) as exc:
-            raise CompileError(error("E502", f"{source}: {what} has a malformed data URI ({exc})")) from None
+            raise CompileError(diag.malformed_data_uri(source=source, what=what, exc=exc)) from None
         return payload, mime
     path = posixpath.normpath(unquote(uri))
     refuse = None
@@ -205,7 +205,7 @@ def read_uri(uri: str, folder: int | None, source: str, what: str, budget: int) 
     elif path == ".." or path.startswith("../") or path == ".":     # "" and "a/.." name the folder itself
         refuse = "it points outside the avatar's folder"
     if refuse:
-        raise CompileError(error("E502", f"{source}: refusing {what} URI {uri!r}: {refuse}", hint=URI_HINT))
+        raise CompileError(diag.refusing_uri(source=source, what=what, uri=uri, refuse=refuse))
     *dirs, name = path.split("/")
     here = folder
     try:
@@ -215,7 +215,7 @@ def read_uri(uri: str, folder: int | None, source: str, what: str, budget: int) 
             except OSError as exc:
                 why = "a folder on its path is a symbolic link (not followed)" if exc.errno in (40, 20) \
                     else exc.strerror
-                raise CompileError(error("E502", f"{source}: cannot read {what} {uri!r}: {why}")) from None
+                raise CompileError(diag.cannot_read_uri(source=source, what=what, uri=uri, why=why)) from None
             if here != folder:
                 os.close(here)
             here = step
@@ -223,9 +223,9 @@ def read_uri(uri: str, folder: int | None, source: str, what: str, budget: int) 
             payload = limits.read_input(name, budget, what, dir_fd=here)
         except CompileError as exc:
             d = exc.diagnostics[0]
-            raise CompileError(error("E008" if d.code == "E008" else "E502", f"{source}: {d.message}",
-                                     hint=f"an avatar with its buffers and images is at most "
-                                     f"{limits.MAX_AVATAR_BYTES // 2 ** 20} MB" if d.code == "E008" else None)) from None
+            raise CompileError(diag.avatar_part_too_large(source=source, message=d.message,
+                                                          limit=limits.MAX_AVATAR_BYTES // 2 ** 20) if d.code == "E008"
+                               else diag.avatar_part_unreadable(source=source, message=d.message)) from None
     finally:
         if here != folder:
             os.close(here)
@@ -241,7 +241,7 @@ def gather_buffers(gltf: dict, chunk: bytes | None, folder: int | None, source: 
             and not any("uri" in im for im in gltf.get("images") or []):
         blob = chunk or b""
         if buffers and len(blob) < buffers[0].get("byteLength", 0):
-            raise CompileError(error("E501", f"{source}: the binary chunk is shorter than buffer 0"))
+            raise CompileError(diag.bin_chunk_too_short(source=source))
         return gltf, blob
     blob = bytearray()
     bases = []
@@ -252,18 +252,18 @@ def gather_buffers(gltf: dict, chunk: bytes | None, folder: int | None, source: 
         elif i == 0 and chunk is not None:
             payload = chunk
         else:
-            raise CompileError(error("E501", f"{source}: buffer {i} has no uri and no GLB chunk"))
+            raise CompileError(diag.buffer_without_data(source=source, buffer=i))
         need = int(buf.get("byteLength", len(payload)))
         if len(payload) < need:
-            raise CompileError(error("E501", f"{source}: buffer {i} holds {len(payload)} bytes, "
-                                             f"byteLength says {need}"))
+            raise CompileError(diag.buffer_shorter_than_declared(source=source, buffer=i, size=len(payload),
+                                                                 need=need))
         blob.extend(b"\x00" * (-len(blob) % ALIGN))
         bases.append(len(blob))
         blob.extend(payload[:need])
     for view in gltf.get("bufferViews") or []:
         b = int(view.get("buffer", 0))
         if not 0 <= b < len(bases):
-            raise CompileError(error("E501", f"{source}: a bufferView names buffer {b}, which does not exist"))
+            raise CompileError(diag.view_of_missing_buffer(source=source, buffer=b))
         view["byteOffset"] = int(view.get("byteOffset", 0)) + bases[b]
         view["buffer"] = 0
     views = gltf.setdefault("bufferViews", [])
@@ -274,7 +274,7 @@ def gather_buffers(gltf: dict, chunk: bytes | None, folder: int | None, source: 
         budget -= len(payload)
         mime = image.get("mimeType") or _sniff(payload) or mime
         if mime is None:
-            raise CompileError(error("E501", f"{source}: image {i} ({image['uri']!r}) has no known type"))
+            raise CompileError(diag.image_type_unknown(source=source, index=i, uri=image['uri']))
         blob.extend(b"\x00" * (-len(blob) % ALIGN))
         views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(payload)})
         blob.extend(payload)

@@ -14,9 +14,10 @@ The functions return diagnostics (E502 URI, E504 ranges, E505 types);
 """
 from __future__ import annotations
 
-from azeec.base.diagnostics import CompileError, Diagnostic, error
+from azeec.base.diagnostics import CompileError, Diagnostic
+from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_GAIN
-from azeec.gltf.container import COMPONENT_BYTES, TYPE_COMPONENTS, URI_HINT, uri_problem
+from azeec.gltf.container import COMPONENT_BYTES, TYPE_COMPONENTS, uri_problem
 
 MAX_REPORTED = 20   # a hostile file can be wrong everywhere; say so, briefly
 
@@ -37,8 +38,7 @@ def check_uris(gltf: dict, source: str) -> list[Diagnostic]:
                 why = uri_problem(item["uri"])
                 if why:
                     shown = repr(item["uri"]) if isinstance(item["uri"], str) and len(item["uri"]) < 120 else "..."
-                    found.append(error("E502", f"{source}: refusing {kind[:-1]} {i} URI {shown}: {why}",
-                                       hint=URI_HINT))
+                    found.append(diag.refusing_uri_at(source=source, kind=kind[:-1], index=i, uri=shown, why=why))
     return found
 
 
@@ -48,7 +48,7 @@ def check_ranges(gltf: dict, buffer_sizes: list[int], source: str) -> list[Diagn
     found: list[Diagnostic] = []
 
     def bad(message: str) -> None:
-        found.append(error("E504", f"{source}: {message}"))
+        found.append(diag.gltf_range_problem(source=source, message=message))
 
     buffers = gltf.get("buffers") if isinstance(gltf.get("buffers"), list) else []
     for i, buf in enumerate(buffers):
@@ -126,7 +126,7 @@ def check_ranges(gltf: dict, buffer_sizes: list[int], source: str) -> list[Diagn
                     span_ok(f"accessor {i}'s sparse values", val.get("bufferView"), val.get("byteOffset"), n,
                             csize * comps)
         if len(found) >= MAX_REPORTED:
-            found.append(error("E504", f"{source}: more problems not shown"))
+            found.append(diag.more_problems_not_shown(source=source))
             return found
     return found
 
@@ -163,8 +163,7 @@ def check_schema(gltf: dict, source: str) -> list[Diagnostic]:
 
     def bad(where: str, what: str, value) -> None:
         if len(found) < MAX_SCHEMA_REPORTED:
-            found.append(error("E505", f"{source}: {where} must be {what}, not {_json_type(value)}",
-                               hint="re-export the avatar; its JSON does not follow the glTF schema"))
+            found.append(diag.gltf_wrong_type(source=source, where=where, what=what, found=_json_type(value)))
 
     def fits(value, kind: str) -> str | None:
         """None if `value` is of `kind`, else what it should be."""

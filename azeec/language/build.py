@@ -11,7 +11,8 @@ import re
 
 from lark import Token, Transformer
 
-from azeec.base.diagnostics import CompileError, Span, error
+from azeec.base.diagnostics import CompileError, Span
+from azeec.base.diagnostics import codes as diag
 from azeec.language import syntax as ast
 
 FRIENDLY_TERMINALS = {
@@ -176,9 +177,7 @@ def _vertical_node(node: VerticalItem, children: list, file: str):
     text = str(node.token)
     if node.kind == "symbol" and children:
         if len(children) != 1 or isinstance(children[0], ast.Arg):
-            raise CompileError(error(
-                "E005", f"the named argument '{text[1:]} takes exactly one value, found {len(children)}",
-                span, hint="put each value under its own 'name line"))
+            raise CompileError(diag.named_argument_values(span, name=text[1:], found=len(children)))
         return ast.Arg(text[1:], children[0], span)
     if node.kind in ("rule", "word"):
         head = _rule_name(text)
@@ -190,10 +189,9 @@ def _vertical_node(node: VerticalItem, children: list, file: str):
         args = ast.pair_arguments(None, suffix + _as_args(inline) + _as_args(children))
         return (ast.Bone if node.kind == "bone" else ast.Site)(span, name, args)
     if children:
-        raise CompileError(error(
-            "E004", f"{FRIENDLY_TERMINALS.get(node.token.type, node.token.type)} cannot have indented lines under it",
+        raise CompileError(diag.lines_under_value(
             children[0].span if not isinstance(children[0], ast.Arg) else children[0].span,
-            hint="indent arguments under a rule (:name) or an operator"))
+            what=FRIENDLY_TERMINALS.get(node.token.type, node.token.type)))
     return _leaf(node.kind, node.token, file)
 
 
@@ -238,7 +236,5 @@ def top_level(items, file: str) -> list:
     args = ast.pair_arguments(None, _as_args(items))
     stray = [a for a in args if a.name is not None]
     if stray:
-        raise CompileError([error(
-            "E010", f"the named argument '{a.name} is not under a rule or operator", a.span,
-            hint="indent it under the rule it belongs to") for a in stray])
+        raise CompileError([diag.named_argument_outside(a.span, name=a.name) for a in stray])
     return [a.value for a in args]

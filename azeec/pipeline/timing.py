@@ -9,7 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from azeec.base.diagnostics import CompileError, Span, error
+from azeec.base.diagnostics import CompileError, Span
+from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_DURATION
 from azeec.data import nodes as n
 from azeec.pipeline.score import Block
@@ -56,8 +57,7 @@ def place(fragment: Fragment, part: n.SyncBlock, placed: dict[str, Fragment]):
     length = fragment.end - fragment.start
     if start is not None and end is not None:
         if end < start:
-            raise CompileError(error("E109", f"block {part.label} would end {start - end:g} s before it starts",
-                                     part.end.span))
+            raise CompileError(diag.block_ends_before_start(part.end.span, label=part.label, seconds=start - end))
         scale = (end - start) / length if length > 0 else 1.0
         return move(start - fragment.start, scale, pivot=fragment.start)
     if start is not None:
@@ -88,6 +88,4 @@ def check_times(fragment: Fragment, span: Span) -> None:
     bad = next((t for t in times if not (math.isfinite(t) and abs(t) <= MAX_DURATION)), None)
     if bad is not None or not fragment.end - fragment.start <= MAX_DURATION:
         shown = bad if bad is not None else fragment.end - fragment.start
-        raise CompileError(error("E117", f"this utterance reaches a time of {shown:.6g} s, beyond azeec's limit of "
-                                 f"{MAX_DURATION:g} s", span,
-                                 hint="durations and offsets are in seconds; check for a very large number"))
+        raise CompileError(diag.time_out_of_range(span, time=shown, limit=MAX_DURATION))
