@@ -136,7 +136,7 @@ def builtin_profiles(morphset: MorphSet | None = None) -> list[Profile]:
 
 
 PROFILE_KEYS = ("name", "title", "kind", "priority", "extends", "morph", "vocabulary", "separators", "sides",
-                "names", "stand_in", "joints")     # joints: the head, neck and eye nodes (azeec/joints.py)
+                "names", "stand_in", "joints")     # joints: the head, neck and eye nodes (azeec/pipeline/joints.py)
 
 
 def parse_profile(text: str, source: str, morphset: MorphSet | None = None, user: bool = False) -> Profile:
