@@ -19,14 +19,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
-import signal
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _base import base_checkout  # noqa: E402
 
 BASE = "3e8f45a"
 ROOT = Path(__file__).resolve().parent.parent
@@ -79,19 +79,9 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=3, help="runs per side, alternating (default 3)")
     ap.add_argument("--repeat", type=int, default=3, help="scaling.py --repeat: timed runs per N (default 3)")
     ap.add_argument("--keep", action="store_true", help="keep the temporary worktree and the runs' JSON")
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))     # killed: still remove the worktree
     a = ap.parse_args()
     started = time.perf_counter()
-    work = Path(tempfile.mkdtemp(prefix="azeec-paired-"))
-    made_worktree = None
-    try:
-        if a.base_dir:
-            base = a.base_dir.resolve()
-        else:
-            made_worktree = work / "base"
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(made_worktree), a.base],
-                           check=True)
-            base = made_worktree
+    with base_checkout(ROOT, a.base, a.base_dir, "azeec-paired-", a.keep) as (base, work):
         roots = {"base": base, "head": ROOT}
         pythons = {side: setup(root) for side, root in roots.items()}
         print(f"base: {base}\nhead: {ROOT}\n{a.rounds} rounds, alternating; latency.py --runs {LATENCY_RUNS}, "
@@ -153,14 +143,6 @@ def main() -> int:
               ("" if size_same else ", sizes differ"))
         print(f"wrote {out / 'paired.json'} ({wall:.0f} s)")
         return 0 if ok else 1
-    finally:
-        if made_worktree is not None and not a.keep:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(made_worktree)],
-                           capture_output=True)
-        if a.keep:
-            print(f"kept {work}")
-        else:
-            shutil.rmtree(work, ignore_errors=True)
 
 
 if __name__ == "__main__":

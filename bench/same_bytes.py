@@ -38,13 +38,14 @@ import os
 import re
 import resource
 import shutil
-import signal
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _base import base_checkout  # noqa: E402
 
 BASE = "3e8f45a"
 ROOT = Path(__file__).resolve().parent.parent
@@ -406,23 +407,13 @@ def main() -> int:
     ap.add_argument("--base", default=BASE, help=f"base commit (default {BASE}, where the house step starts)")
     ap.add_argument("--base-dir", type=Path, help="a checkout of the base to use instead of a temporary worktree")
     ap.add_argument("--keep", action="store_true", help="keep the temporary worktree and work folder")
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))     # killed: still remove the worktree
     ap.add_argument("--jobs", type=int, default=2, help="cases run at once (default 2)")
     ap.add_argument("--python", default=sys.executable, help="interpreter for both sides (default: this one)")
     ap.add_argument("-k", dest="only", metavar="TEXT", help="only the cases whose family or name contains TEXT")
     ap.add_argument("--show", type=int, default=25, help="differing cases printed in full (default 25)")
     a = ap.parse_args()
     started = time.perf_counter()
-    work = Path(tempfile.mkdtemp(prefix="azeec-same-bytes-"))
-    made_worktree = None
-    try:
-        if a.base_dir:
-            base = a.base_dir.resolve()
-        else:
-            made_worktree = work / "base"
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(made_worktree), a.base],
-                           check=True)
-            base = made_worktree
+    with base_checkout(ROOT, a.base, a.base_dir, "azeec-same-bytes-", a.keep) as (base, work):
         described = subprocess.run(["git", "-C", str(base), "log", "-1", "--format=%h %s"], capture_output=True,
                                    text=True).stdout.strip()
         print(f"base: {base} ({described or a.base})\nhead: {ROOT} (working tree, uncommitted changes included)")
@@ -472,14 +463,6 @@ def main() -> int:
         print(f"wall time {time.perf_counter() - started:.0f} s (azeec runs: {cpu.ru_utime + cpu.ru_stime:.0f} s CPU; "
               f"load average {os.getloadavg()[0]:.1f})")
         return 1 if differing else 0
-    finally:
-        if made_worktree is not None and not a.keep:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(made_worktree)],
-                           capture_output=True)
-        if a.keep:
-            print(f"kept {work}")
-        else:
-            shutil.rmtree(work, ignore_errors=True)
 
 
 if __name__ == "__main__":
