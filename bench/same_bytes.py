@@ -28,6 +28,9 @@ any .azee only this checkout has):
     python bench/same_bytes.py [--base 3e8f45a] [--base-dir DIR] [--keep] [--jobs 2] [-k TEXT]
 
 Exit 0 when every case matches, 1 when one differs (the first difference of each is printed).
+A case whose only differences are the changes issue 16 asks for (PERMITTED: the new
+--diagnostics option in --help, E110's "first given here" span) is counted apart as
+permitted; --strict counts it as differing.
 """
 from __future__ import annotations
 
@@ -384,13 +387,65 @@ def compare(base: tuple, head: tuple) -> list[str]:
     return diffs
 
 
-def run_case(index: int, case: Case, sides: tuple[Side, Side], work: Path, python: str) -> tuple[int, list[str], int]:
-    """Both sides in the same folder, one after the other; returns the differences and the
-    number of output files compared."""
+# The changes issue 16 itself asks for, and nothing else: each undoes, on this checkout's text
+# output, one permitted change, so that a case whose only differences are these is reported as
+# permitted, not as the same (--strict counts them as differences).
+def _flat(text: bytes) -> bytes:
+    return b" ".join(text.split())
+
+
+def _without_diagnostics_option(text: bytes) -> bytes:
+    """--diagnostics {text,json} on every command: out of the usage line and the option list.
+    argparse re-aligns and re-wraps a whole --help around a longer option, so a --help is
+    compared with its whitespace flattened (the words and their order still count)."""
+    if b"--diagnostics {text,json}" not in text:
+        return text
+    text = _flat(text).replace(b" [--diagnostics {text,json}]", b"")
+    return re.sub(rb" --diagnostics \{text,json\} text \(default\):.*?\(docs/diagnostics\.md\)", b"", text)
+
+
+def _without_first_given_here(text: bytes) -> bytes:
+    """E110's secondary span: the label line under the first occurrence, and the quoted line
+    above it when the first occurrence is on a line of its own."""
+    out: list[bytes] = []
+    for line in text.split(b"\n"):
+        if re.fullmatch(rb"\s*\|\s*-+ first given here", line):
+            if out and re.match(rb"\s*\d+ \| ", out[-1]):
+                out.pop()
+            continue
+        out.append(line)
+    return b"\n".join(out)
+
+
+PERMITTED = (("--diagnostics option in --help", _without_diagnostics_option),
+             ("E110 first given here", _without_first_given_here))
+
+
+def permitted(base: tuple, head: tuple) -> list[str]:
+    """The permitted changes that account for every difference, or [] when they do not."""
+    used, flat = [], False
+    h_out, h_err = head[1], head[2]
+    for name, undo in PERMITTED:
+        o, e = undo(h_out), undo(h_err)
+        if (o, e) != (h_out, h_err):
+            used.append(name)
+            flat = flat or undo is _without_diagnostics_option
+        h_out, h_err = o, e
+    b_out, b_err = (_flat(base[1]), _flat(base[2])) if flat else (base[1], base[2])
+    if flat:
+        h_out, h_err = _flat(h_out), _flat(h_err)
+    same = not compare((base[0], b_out, b_err, base[3]), (head[0], h_out, h_err, head[3]))
+    return used if used and same else []
+
+
+def run_case(index: int, case: Case, sides: tuple[Side, Side], work: Path, python: str) -> tuple[int, list[str], list[str], int]:
+    """Both sides in the same folder, one after the other; returns the differences, the
+    permitted changes that account for all of them, and the number of output files compared."""
     where = work / "cases" / f"{index:05d}"
     results = [run_side(case, side, where, python) for side in sides]
     shutil.rmtree(where, ignore_errors=True)
-    return index, compare(*results), len(results[0][3]) - len(case.files)
+    diffs = compare(*results)
+    return index, diffs, (permitted(*results) if diffs else []), len(results[0][3]) - len(case.files)
 
 
 def has_matplotlib(python: str) -> bool:
@@ -411,6 +466,7 @@ def main() -> int:
     ap.add_argument("--python", default=sys.executable, help="interpreter for both sides (default: this one)")
     ap.add_argument("-k", dest="only", metavar="TEXT", help="only the cases whose family or name contains TEXT")
     ap.add_argument("--show", type=int, default=25, help="differing cases printed in full (default 25)")
+    ap.add_argument("--strict", action="store_true", help="count the changes issue 16 permits as differences too")
     a = ap.parse_args()
     started = time.perf_counter()
     with base_checkout(ROOT, a.base, a.base_dir, "azeec-same-bytes-", a.keep) as (base, work):
@@ -426,18 +482,23 @@ def main() -> int:
             todo = [c for c in todo if a.only in c.family or a.only in c.name]
         families: dict[str, list[int]] = {}
         for case in todo:
-            families.setdefault(case.family, [0, 0])[0] += 1
+            families.setdefault(case.family, [0, 0, 0])[0] += 1
         print(f"{len(todo)} cases, {a.jobs} at a time" + ("" if with_plot else
               f"; plot skipped: {a.python} has no matplotlib"), flush=True)
         differing: list[tuple[int, list[str]]] = []
+        allowed: dict[str, int] = {}
         outputs = 0
         pool = concurrent.futures.ThreadPoolExecutor(a.jobs)
         futures = [pool.submit(run_case, i, c, sides, work, a.python) for i, c in enumerate(todo)]
         try:
             for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
-                index, diffs, written = future.result()
+                index, diffs, permits, written = future.result()
                 outputs += written
-                if diffs:
+                if diffs and permits and not a.strict:
+                    families[todo[index].family][2] += 1
+                    for name in permits:
+                        allowed[name] = allowed.get(name, 0) + 1
+                elif diffs:
                     differing.append((index, diffs))
                     families[todo[index].family][1] += 1
                     if len(differing) <= a.show:
@@ -455,10 +516,13 @@ def main() -> int:
             print(f"DIFFERS [{case.family}] {case.name}\n  $ azeec {' '.join(case.argv)}")
             for d in diffs[:4]:
                 print(f"    {d}")
-        print("family      cases  differing")
-        for family, (count, bad) in families.items():
-            print(f"{family:10} {count:6}  {bad:9}")
-        print(f"{'total':10} {len(todo):6}  {len(differing):9}   ({outputs} output files compared)")
+        print("family      cases  differing  permitted")
+        for family, (count, bad, ok) in families.items():
+            print(f"{family:10} {count:6}  {bad:9}  {ok:9}")
+        print(f"{'total':10} {len(todo):6}  {len(differing):9}  {sum(f[2] for f in families.values()):9}"
+              f"   ({outputs} output files compared)")
+        for name, count in sorted(allowed.items()):
+            print(f"permitted: {name}: {count} cases")
         cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
         print(f"wall time {time.perf_counter() - started:.0f} s (azeec runs: {cpu.ru_utime + cpu.ru_stime:.0f} s CPU; "
               f"load average {os.getloadavg()[0]:.1f})")

@@ -29,7 +29,9 @@ CASES = int(os.environ.get("AZEEC_CURVE_CASES", "1000"))
 # Values and slopes are both held to 1e-9 (per second for slopes). A long run once found a
 # one-sided slope 1.8e-5/s apart under an antagonist: the reference zeroed the slope just past
 # a zero crossing of the morph's own net, taking the probe's artefact for a clamp below
-# neutral; the reference was wrong and is mended (RefCurve.eval).
+# neutral. A CI run found a value 1.2e-8 apart under max, 1 us after a ramp began, seen from
+# the left: the reference probed each contribution's strength EPS beyond the probe and so saw
+# none. Both times the reference was wrong and is mended (RefCurve.eval, _max).
 DERANDOMIZE = "AZEEC_CURVE_CASES" not in os.environ
 SLOPE_TOLERANCE = 1e-9
 # Morphs with antagonists (AU12/AU15, AU2/AU4, AU5/AU43, AU34/AU35) and one without (AU1).

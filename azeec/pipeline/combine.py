@@ -83,7 +83,8 @@ def table_problems(envelope: Envelope) -> list[str]:
 
     1. it starts and ends at neutral: the first ramp's v0 and the last ramp's v1 are 0;
     2. its ramps join: each ramp's v0 is the previous ramp's v1;
-    3. its ramps follow each other: t0 <= t1 <= the next ramp's t0.
+    3. its ramps follow each other: t0 <= t1 <= the next ramp's t0, up to one float32 step
+       (times are stored as float32, and an oscillation's turns are rounded one by one).
     Then the envelope at t is the sum of its ramps' rises, each (v1 - v0) * ease(s) with
     s clamped to [0, 1]: the finished ones whole, the one under way in part."""
     ramps = envelope.ramps
@@ -95,7 +96,7 @@ def table_problems(envelope: Envelope) -> list[str]:
             problems.append(f"ramp {i} ends before it starts")
         if after is not None and after.v0 != r.v1:
             problems.append(f"ramps {i} and {i + 1} do not join ({r.v1} then {after.v0})")
-        if after is not None and after.t0 < r.t1:
+        if after is not None and after.t0 < r.t1 - float(np.spacing(np.float32(r.t1))):
             problems.append(f"ramps {i} and {i + 1} overlap in time")
     return problems
 

@@ -108,7 +108,7 @@ def _max(pool, t, side):
         for c in pool:
             if (c.weight > 0) != (sign > 0) or not c.start - 2 * EPS <= t <= c.end + 2 * EPS:
                 continue
-            strength = sign * c.at(t + side * EPS, side)[0]
+            strength = sign * c.at(t + side * EPS, 0.0)[0]     # the value at the probe itself: no second EPS
             if strength > best:
                 best, pick = strength, c.at(t, side)
         value, slope = value + pick[0], slope + pick[1]
