@@ -1,3 +1,3 @@
-from azeec.cli.app import run
+from azeec.cli import run
 
 run()

@@ -17,7 +17,7 @@ from azeec.base.diagnostics import codes as diag
 from azeec.base.diagnostics.render import shown
 from azeec.base.limits import run_deep
 from azeec.base.output import cleanup
-from azeec.cli import report
+from azeec.cli import one_thread_per_library, report
 from azeec.cli.commands import COMMANDS, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, EXIT_OUTPUT, EXIT_USAGE, cmd_view
 from azeec.cli.parser import build_parser, json_requested
 
@@ -88,16 +88,8 @@ def _stdout_failed(exc: OSError) -> int:
     return EXIT_OUTPUT
 
 
-def _one_thread_per_library() -> None:
-    """numpy's BLAS would start a thread per core at import, each reserving its own
-    stack: under a tight `ulimit -v` that start-up alone fails. azeec's arrays are
-    small; one thread is enough, unless the user chose otherwise."""
-    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(name, "1")
-
-
 def main(argv: list[str] | None = None) -> int:
-    _one_thread_per_library()
+    one_thread_per_library()
     parser = build_parser()
     report.use("json" if json_requested(sys.argv[1:] if argv is None else argv) else "text")
     args = parser.parse_args(argv)
