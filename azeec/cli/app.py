@@ -17,7 +17,7 @@ from azeec.base.diagnostics import codes as diag
 from azeec.base.diagnostics.render import shown
 from azeec.base.limits import run_deep
 from azeec.base.output import cleanup
-from azeec.cli import one_thread_per_library, report
+from azeec.cli import report
 from azeec.cli.commands import COMMANDS, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, EXIT_OUTPUT, EXIT_USAGE, cmd_view
 from azeec.cli.parser import build_parser, json_requested
 
@@ -89,7 +89,6 @@ def _stdout_failed(exc: OSError) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    one_thread_per_library()
     parser = build_parser()
     report.use("json" if json_requested(sys.argv[1:] if argv is None else argv) else "text")
     args = parser.parse_args(argv)

@@ -72,7 +72,7 @@ def cmd_compile(args) -> int:
         return fail(diag.refused(why=shown(why)), EXIT_USAGE)
     data = result.glb
     if output.suffix.lower() == ".gltf":
-        from azeec.gltf.export import embedded_gltf   # lazy: numpy loads after app._one_thread_per_library()
+        from azeec.gltf.export import embedded_gltf   # lazy: only a .gltf output needs it
         data = embedded_gltf(result.glb)
     outputs = [(output, data)]
     if score is not None:
@@ -206,7 +206,7 @@ def cmd_morphs(args) -> int:
 
 
 def cmd_view(args) -> int:
-    from azeec.view.command import run   # lazy: numpy (the page's score), after _one_thread_per_library()
+    from azeec.view.command import run   # lazy: the preview server (http.server, threads) only for `azeec view`
     from azeec.view.server import DEFAULT_PORT
 
     gc.enable()    # a long-running server: run() turned the collector off for one-shot commands
@@ -224,7 +224,7 @@ def cmd_view(args) -> int:
 
 
 def cmd_avatar_check(args) -> int:
-    from azeec.gltf.avatar_check import run   # lazy: numpy, after _one_thread_per_library()
+    from azeec.gltf.avatar_check import run   # lazy: only for `azeec avatar-check`
     return run(args)
 
 
