@@ -76,7 +76,7 @@ def cmd_compile(args) -> int:
         data = embedded_gltf(result.glb)
     outputs = [(output, data)]
     if score is not None:
-        from azeec.pipeline.trace import score_json   # lazy: numpy, as embedded_gltf
+        from azeec.pipeline.trace import score_json   # lazy: only --emit-score needs it
         outputs.append((score, score_json(result).encode("utf-8", "replace")))   # names may not be UTF-8
     try:
         write_all_atomic(outputs)
