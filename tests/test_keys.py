@@ -51,54 +51,90 @@ def worst_error(timeline: Timeline, keys) -> float:
     return worst
 
 
-@st.composite
-def envelopes(draw, start: float):
+def rounded(rng, low: float, high: float, *special: float) -> float:
+    """A float in [low, high]; one time in five an end or a special value, where curves
+    meet their bounds and moves start together."""
+    if rng.random() < 0.2:
+        return float(rng.choice([low, high, *special]))
+    return float(rng.uniform(low, high))
+
+
+def random_envelope(rng, start: float):
     """An envelope as motion.py builds them: neutral -> levels of one sign -> neutral, moves
     of at least 1/60 s, holds between."""
-    sign = draw(st.sampled_from([1.0, 1.0, -1.0]))
-    levels = [sign * x for x in draw(st.lists(st.floats(0.02, 1.2), min_size=1, max_size=3))]
-    ease = draw(st.sampled_from(sorted(EASES)))
+    sign = rng.choice([1.0, 1.0, -1.0])
+    levels = [sign * rounded(rng, 0.02, 1.2, 0.5, 1.0) for _ in range(rng.integers(1, 4))]
+    ease = rng.choice(sorted(EASES))
     t, value, ramps = start, 0.0, []
     for target in levels + [0.0]:
-        t += draw(st.floats(0.0, 0.6))                      # hold
-        move = draw(st.floats(1 / 60, 0.8))
-        ramps.append(Ramp(t, t + move, value, target, draw(st.sampled_from([ease, ease, "linear"]))))
+        t += rounded(rng, 0.0, 0.6)                      # hold
+        move = rounded(rng, 1 / 60, 0.8, 0.25)
+        ramps.append(Ramp(t, t + move, value, target, str(rng.choice([ease, ease, "linear"]))))
         t, value = t + move, target
     return Envelope(tuple(ramps)), max(levels, key=abs)
 
 
-@st.composite
-def timelines(draw):
+def random_timeline(seed: int) -> Timeline:
     """One to four morphs, each driven by one to four overlapping or separate contributions
-    under a random policy, some with an antagonist and a range that clamps."""
-    count = draw(st.integers(1, 4))
-    names = [f"M{i}" for i in range(count)]
+    under a random policy, some with an antagonist and a range that clamps. Drawn from a
+    seeded generator, so a seed is the same case whatever ran before (hypothesis biases its
+    draws with constants from the modules loaded so far, so its cases change with the
+    tests run before and with any edit of the code)."""
+    rng = np.random.default_rng(seed)
+    names = [f"M{i}" for i in range(rng.integers(1, 5))]
     own = {}
     for name in names:
         items = []
-        for k in range(draw(st.integers(1, 4))):
-            envelope, weight = draw(envelopes(draw(st.floats(0.0, 3.0))))
+        for k in range(rng.integers(1, 5)):
+            envelope, weight = random_envelope(rng, rounded(rng, 0.0, 3.0, 1.0))
             items.append(Contribution(envelope, weight, f"rule{k}", f"u.azee:{k + 1}:1", f"B{k}",
-                                      priority=float(draw(st.integers(0, 2)))))
+                                      priority=float(rng.integers(0, 3))))
         own[name] = tuple(items)
     curves = {}
     for i, name in enumerate(names):
-        antagonist = names[i + 1] if i + 1 < count and draw(st.booleans()) else None
+        antagonist = names[i + 1] if i + 1 < len(names) and rng.random() < 0.5 else None
         borrowed = tuple(c for c in own[antagonist] if c.weight < 0) if antagonist else ()
-        high = draw(st.sampled_from([1.0, 1.0, 0.7]))
+        high = float(rng.choice([1.0, 1.0, 0.7]))
         curves[name] = MorphCurve(name, own[name], antagonist if borrowed else None, borrowed, 0.0, high,
-                                  draw(st.sampled_from(POLICIES)))
+                                  str(rng.choice(POLICIES)))
     end = max(c.envelope.end for items in own.values() for c in items)
-    return Timeline(end + draw(st.floats(0.0, 1.0)), curves)
+    return Timeline(end + rounded(rng, 0.0, 1.0), curves)
 
 
-@examples(150)
-@given(timelines())
-def test_adaptive_keys_stay_within_tolerance_of_random_curves(timeline):
+# `make fuzz` (AZEEC_FUZZ_EXAMPLES) draws that many seeds at random; the suite's own run is fixed
+SEEDS = (np.random.default_rng().integers(2**32, size=EXAMPLES).tolist() if LONG else range(150))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_adaptive_keys_stay_within_tolerance_of_random_curves(seed):
+    timeline = random_timeline(seed)
     keys = linear_keys(timeline)
     assert keys.interpolation == "LINEAR"
     assert np.all(np.diff(keys.times) > 0) and keys.times.dtype == F32
     assert worst_error(timeline, keys) <= LINEAR_TOLERANCE
+
+
+def test_a_lead_passed_on_through_three_contributions_gets_both_kinks():
+    """Under max, three contributions nearly level at once: the first leads, then the
+    second for 0.3 ms, then the third. The grid sees only the first and the third; their
+    crossing is no kink of the curve (the second leads there): the two handovers are."""
+    def contribution(*ramps):
+        envelope = Envelope(tuple(Ramp(*r) for r in ramps))
+        return Contribution(envelope, max(abs(r[3]) for r in ramps), "r", "o", "b")
+    own = (contribution((0.3215425641390057, 1.0715425641390057, 0.0, 1.0625, "linear"),
+                        (1.0715425641390057, 2.5715425641390057, 1.0625, 0.0, "linear")),
+           contribution((0.3255549287878565, 0.3450861787878565, 0.0, 1.0, "cubic"),
+                        (0.3450861787878565, 0.8450861787878565, 1.0, 0.0, "cubic")),
+           contribution((0.251953125, 0.814453125, 0.0, 0.15625, "sine"),
+                        (0.814453125, 1.314453125, 0.15625, 0.0, "sine")))
+    curve = MorphCurve("M", own, policy="max")
+    near = [k for k in kinks(curve, curve.knots()) if 0.326 < k < 0.327]
+    assert len(near) == 2
+    for k in near:        # two contributions lead together there, above the third
+        values = sorted(float(c.envelope.eval(np.array([k]))[0][0]) for c in own)
+        assert values[2] - values[1] < 1e-8 < values[1] - values[0]
+    timeline = Timeline(2.6, {"M": curve})
+    assert worst_error(timeline, linear_keys(timeline)) <= LINEAR_TOLERANCE
 
 
 FACIAL = ("big-threatening", "no-worries", "with-chaos", "with-worry", "takes-a-while", "continuously",

@@ -14,8 +14,8 @@ import numpy as np
 
 from azeec.pipeline.corrective import CorrectiveCurve
 from azeec.pipeline.curves import MorphCurve
-from azeec.pipeline.ramps import in_order
-from azeec.pipeline.tolerances import BISECT, REACH
+from azeec.pipeline.ramps import back_in_order, in_order
+from azeec.pipeline.tolerances import BISECT, REACH, ROUNDING
 
 CELLS = 16      # cells per knot interval in which a curve's bending (|f''|) is bounded
 SPREAD = 1.5    # f'' strays from the grid's lines by at most this many of its second differences
@@ -56,7 +56,7 @@ def kinks(curve: MorphCurve | CorrectiveCurve, knots: list[float], samples: int 
     if curve.antagonist is not None:
         for pool in curve.pools:
             mixed = (pool.raising(middle) > 0) & (pool.lowering(middle) > 0)
-            tests.append((mixed, lambda x, pool=pool: pool.net(in_order(x)[0])[0]))
+            tests.append((mixed, lambda x, pool=pool: _net(pool, x)))
     found: list[float] = []
     if curve.policy in ("max", "priority"):
         for pool in curve.pools:     # the antagonist's pool combines the same way
@@ -71,7 +71,7 @@ def kinks(curve: MorphCurve | CorrectiveCurve, knots: list[float], samples: int 
         y = probe(part.reshape(-1)).reshape(part.shape)
         sign = np.sign(y)
         r, c = np.nonzero(sign[:, :-1] * sign[:, 1:] < 0)
-        found += [_bisect(probe, part[i, j], part[i, j + 1]) for i, j in zip(r, c)]
+        found += _bisect(probe, part[r, c], part[r, c + 1]).tolist()
         # a crossing exactly on a grid point (sums of round weights meet a bound there)
         r, c = np.nonzero((sign[:, 1:-1] == 0) & (sign[:, :-2] * sign[:, 2:] < 0))
         found += [float(part[i, j + 1]) for i, j in zip(r, c)]
@@ -114,28 +114,58 @@ def _overtakes(curve: MorphCurve, part: np.ndarray, pool) -> list[float]:
             lead[lo:hi] = np.where(better, k, lead[lo:hi])
         lead = lead.reshape(part.shape)
         rows, cols = np.nonzero((lead[:, :-1] != lead[:, 1:]) & (lead[:, :-1] >= 0) & (lead[:, 1:] >= 0))
+        spans = (np.array([c.envelope.start for c in group]), np.array([c.envelope.end for c in group]))
         for i, j in zip(rows, cols):
-            c, d = group[lead[i, j]], group[lead[i, j + 1]]
-
-            def probe(t, c=c, d=d):
-                return value(c, t) - value(d, t)
-            a, b = part[i, j], part[i, j + 1]
-            if probe(np.array([a]))[0] * probe(np.array([b]))[0] < 0:
-                found.append(_bisect(probe, a, b))
+            found += _handover(group, spans, value, sign, part[i, j], part[i, j + 1], lead[i, j], lead[i, j + 1])
     return found
 
 
-def _bisect(f, lo: float, hi: float) -> float:
-    flo = f(np.array([lo]))[0]
+def _handover(group, spans, value, sign: float, a: float, b: float, c: int, d: int, depth: int = 8) -> list[float]:
+    """Where the lead passes from group[c] (leading at a) to group[d] (leading at b): where
+    the two cross, unless a third contribution leads there (three nearly level at once, the
+    grid seeing only the first and the last); then where c hands over to that one, and
+    where it hands over to d."""
+    def probe(t):
+        return value(group[c], t) - value(group[d], t)
+    if not probe(np.array([a]))[0] * probe(np.array([b]))[0] < 0:
+        return []
+    k = float(_bisect(probe, np.array([a]), np.array([b]))[0])
+    at = np.array([k])
+    level = max(sign * value(group[c], at)[0], sign * value(group[d], at)[0])
+    starts, ends = spans
+    leader, most = None, level + ROUNDING
+    for e in np.flatnonzero((starts - REACH <= k) & (k <= ends + REACH)):
+        v = sign * value(group[e], at)[0]
+        if e != c and e != d and v > most:
+            leader, most = int(e), v
+    if leader is None or depth == 0:
+        return [k]
+    return (_handover(group, spans, value, sign, a, k, c, leader, depth - 1)
+            + _handover(group, spans, value, sign, k, b, leader, d, depth - 1))
+
+
+def _net(pool, x: np.ndarray) -> np.ndarray:
+    """A pool's net value at times x in any order."""
+    t, order = in_order(x)
+    return back_in_order(order, pool.net(t)[0])[0]
+
+
+def _bisect(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Where f changes sign in each [lo, hi], all bisected together: one evaluation of f per
+    step for every interval (f at one time does not depend on the other times asked), each
+    interval halved until it is narrower than BISECT."""
+    lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
+    flo = f(lo) if len(lo) else lo
+    todo = np.arange(len(lo))
     for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        fm = f(np.array([mid]))[0]
-        if (fm < 0) == (flo < 0):
-            lo, flo = mid, fm
-        else:
-            hi = mid
-        if hi - lo < BISECT:
+        if not len(todo):
             break
+        mid = 0.5 * (lo[todo] + hi[todo])
+        fm = f(mid)
+        same = (fm < 0) == (flo[todo] < 0)
+        lo[todo[same]], flo[todo[same]] = mid[same], fm[same]
+        hi[todo[~same]] = mid[~same]
+        todo = todo[hi[todo] - lo[todo] >= BISECT]
     return 0.5 * (lo + hi)
 
 
