@@ -70,7 +70,7 @@ def job_for(text: str, workdir: Path, method: str) -> tuple[Path, dict]:
     bindings, _ = bind(avatar, keyframes)
     weights: dict[str, list[float]] = {}
     for binding in bindings:
-        matrix = weight_matrix(binding, keyframes, keyframes.values)
+        matrix = weight_matrix(binding, keyframes)
         used = sorted({index for _, index, _ in binding.columns})
         for index in used:
             weights[binding.target.names[index]] = [float(v) for v in matrix[:, index]]

@@ -350,8 +350,7 @@ def test_a_non_finite_weight_never_reaches_the_file():
     avatar = load_avatar()
     for bad in (np.nan, np.inf):
         values = np.array([[0.0, bad, 0.0]])
-        keys = Keyframes("LINEAR", ("AU12",), np.array([0.0, 1.0, 2.0], dtype=np.float32), values,
-                         np.zeros_like(values), np.zeros_like(values))
+        keys = Keyframes.from_dense("LINEAR", ("AU12",), np.array([0.0, 1.0, 2.0], dtype=np.float32), values)
         bindings, _ = bind(avatar, keys)
         with pytest.raises(CompileError) as info:
             export_glb(avatar, keys, bindings)

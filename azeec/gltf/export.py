@@ -87,45 +87,52 @@ def with_eye_looks(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding]
     return out
 
 
-def weight_matrix(binding: Binding, keyframes: Keyframes, which: np.ndarray) -> np.ndarray:
-    """Full weight vectors (keys x the node's targets) for one of the key arrays."""
+def weight_matrix(binding: Binding, keyframes: Keyframes, part: str = "values") -> np.ndarray:
+    """Full weight vectors (keys x the node's targets) for one part of the keys."""
     out = np.zeros((keyframes.count, len(binding.target.names)), dtype=np.float64)
-    used, compact = driven_columns(binding, keyframes, which)
-    out[:, used] = compact.T
+    for index, at, sums in driven(binding, keyframes, part):
+        out[at, index] = sums
     return out
 
 
-def driven_columns(binding: Binding, keyframes: Keyframes, which: np.ndarray):
-    """(the node's driven target indices, a row per driven target over the keys), from
-    one of the keyframes' per-morph arrays: long utterances would not fit as full
-    vectors of every target."""
-    used = np.array(sorted({index for _, index, _ in binding.columns}), dtype=np.int64)
-    place = {int(index): k for k, index in enumerate(used)}
-    compact = np.zeros((len(used), keyframes.count), dtype=np.float64)
+def driven(binding: Binding, keyframes: Keyframes, part: str = "values") -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """(target index, key indices, float64 sums) per driven target of the node, in target
+    order: each target's columns added up, in the binding's order, over the keys where one
+    of its morphs' tracks is (every other key sums to 0)."""
+    by_target: dict[int, list[tuple[int, float]]] = {}
     for row, index, gain in binding.columns:
-        target = compact[place[index]]
-        np.add(target, which[row] if gain == 1.0 else gain * which[row], out=target)
-    return used, compact
+        by_target.setdefault(int(index), []).append((row, gain))
+    found = []
+    for index in sorted(by_target):
+        columns = by_target[index]
+        tracks = [keyframes.tracks[row] for row, _ in columns]
+        at = tracks[0].at if len(tracks) == 1 else np.unique(np.concatenate([k.at for k in tracks]))
+        sums = np.zeros(len(at), dtype=np.float64)
+        for (_, gain), keys in zip(columns, tracks):
+            which = keys.part(part)
+            where = slice(None) if len(tracks) == 1 else np.searchsorted(at, keys.at)
+            sums[where] += which if gain == 1.0 else gain * which
+        found.append((index, at, sums))
+    return found
 
 
 def overflow_warnings(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding]) -> list[Diagnostic]:
     """W302: a target driven by several morphs whose summed weight passes 1 at a key."""
     found = []
-    peaks = np.abs(keyframes.values).max(axis=1) if keyframes.count else np.zeros(len(keyframes.morphs))
+    peaks = [float(np.abs(keys.values).max()) if len(keys.at) else 0.0 for keys in keyframes.tracks]
     for b in bindings:
         bound: dict[int, float] = {}
         for row, index, gain in b.columns:
-            bound[index] = bound.get(index, 0.0) + abs(gain) * float(peaks[row])
+            bound[index] = bound.get(index, 0.0) + abs(gain) * peaks[row]
         if all(total <= 1.0 + 1e-6 for total in bound.values()):
             continue        # no target can pass 1: the sum of its drivers' peaks does not
-        used, values = driven_columns(b, keyframes, keyframes.values)
-        for local, index in enumerate(used.tolist()):
-            peak = int(np.argmax(values[local]))
-            if values[local, peak] > 1.0 + 1e-6:
+        for index, at, sums in driven(b, keyframes):
+            peak = int(np.argmax(sums)) if len(sums) else 0
+            if len(sums) and sums[peak] > 1.0 + 1e-6:
                 morphs = sorted({keyframes.morphs[j] for j, i, _ in b.columns if i == index})
                 found.append(diag.target_weight_passes_one(target=b.target.names[index], node=b.target.node,
-                                                           weight=values[local, peak],
-                                                           at=float(keyframes.times[peak]),
+                                                           weight=sums[peak],
+                                                           at=float(keyframes.times[at[peak]]),
                                                            rules=' + '.join(morphs)))
     return found
 
@@ -167,17 +174,11 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
                                  type="SCALAR", min=[float(times.min())], max=[float(times.max())]) \
         if bindings else None
     animation = {"name": name, "samplers": [], "channels": []}
-    cubic = keyframes.interpolation == "CUBICSPLINE"
-    parts = (keyframes.in_tangents, keyframes.values, keyframes.out_tangents) if cubic else (keyframes.values,)
     for binding in bindings:
-        rows = None
-        for p, which in enumerate(parts):
-            used, compact = driven_columns(binding, keyframes, which)
-            if rows is None:
-                rows = np.empty((len(parts), *compact.shape), dtype=np.float32)
-            rows[p] = compact
-        stacked = _finite(rows, f"a weight of node {binding.target.node}").transpose(2, 0, 1)   # keys x parts x targets
-        output = add_accessor(**_output_fields(stacked, used, len(binding.target.names), add_view))
+        flat, values = _weights(binding, keyframes)
+        _finite(values, f"a weight of node {binding.target.node}")
+        count = keyframes.count * len(keyframes.parts) * len(binding.target.names)
+        output = add_accessor(**_output_fields(flat, values, count, add_view))
         animation["samplers"].append({"input": time_accessor, "output": output,
                                       "interpolation": keyframes.interpolation})
         animation["channels"].append({"sampler": len(animation["samplers"]) - 1,
@@ -236,22 +237,39 @@ def _finite(values: np.ndarray, what: str) -> np.ndarray:
     return values
 
 
-def _output_fields(stacked: np.ndarray, used: np.ndarray, width: int, add_view) -> dict:
-    """The sampler output, full weight vectors of `width` targets per key and
-    part: sparse over zeros when that is smaller, dense floats otherwise."""
-    keys, parts, _ = stacked.shape
-    count = keys * parts * width
-    row, part, local = np.nonzero(stacked)
-    nonzero = (row * parts + part) * width + used[local]          # increasing: C order, sorted targets
+def _weights(binding: Binding, keyframes: Keyframes) -> tuple[np.ndarray, np.ndarray]:
+    """The node's sampler output as (position, float32 value) pairs, in increasing position:
+    the output is a weight vector of all the node's targets per key and part (keys x parts x
+    targets, C order); every position left out holds +0.0."""
+    parts, width = len(keyframes.parts), len(binding.target.names)
+    flats, values = [], []
+    for p, part in enumerate(keyframes.parts):
+        for index, at, sums in driven(binding, keyframes, part):
+            stored = sums.astype(np.float32)
+            mine = (stored != 0) | np.signbit(stored)        # a -0.0 (float32 underflow) is written as is
+            flats.append((at[mine] * parts + p) * width + index)
+            values.append(stored[mine])
+    if not flats:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.float32)
+    flat, value = np.concatenate(flats), np.concatenate(values)
+    order = np.argsort(flat, kind="stable")
+    return flat[order], value[order]
+
+
+def _output_fields(flat: np.ndarray, values: np.ndarray, count: int, add_view) -> dict:
+    """The sampler output, `count` floats of which those at `flat` are `values`: sparse over
+    zeros when that is smaller, dense floats otherwise."""
+    nonzero = values != 0
     index_type, index_dtype = (UNSIGNED_SHORT, np.uint16) if count <= 0xFFFF else (UNSIGNED_INT, np.uint32)
-    sparse_size = len(nonzero) * (4 + np.dtype(index_dtype).itemsize)
+    stored = int(np.count_nonzero(nonzero))
+    sparse_size = stored * (4 + np.dtype(index_dtype).itemsize)
     base = dict(componentType=FLOAT, count=int(count), type="SCALAR")
-    if len(nonzero) and sparse_size < count * 4:
-        indices = add_view(nonzero.astype(index_dtype).tobytes())
-        values = add_view(stacked[row, part, local].astype(np.float32).tobytes())
-        return dict(base, sparse={"count": int(len(nonzero)),
+    if stored and sparse_size < count * 4:
+        indices = add_view(flat[nonzero].astype(index_dtype).tobytes())
+        data = add_view(values[nonzero].astype(np.float32).tobytes())
+        return dict(base, sparse={"count": stored,
                                   "indices": {"bufferView": indices, "componentType": index_type},
-                                  "values": {"bufferView": values}})
-    dense = np.zeros((keys, parts, width), dtype=np.float32)
-    dense[:, :, used] = stacked
-    return dict(base, bufferView=add_view(dense.reshape(-1).tobytes()))
+                                  "values": {"bufferView": data}})
+    dense = np.zeros(count, dtype=np.float32)
+    dense[flat] = values
+    return dict(base, bufferView=add_view(dense.tobytes()))

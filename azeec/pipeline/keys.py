@@ -25,6 +25,7 @@ from azeec.pipeline.bends import CELLS, bending, cubic_between, cubic_peak, kink
 from azeec.pipeline.curves import MorphCurve
 from azeec.pipeline.ramps import hermite, sorted_unique
 from azeec.pipeline.schedule import Timeline
+from azeec.pipeline.tracks import Keyframes, changing_keys, kept, track
 
 TOLERANCE = 1e-4            # CUBICSPLINE: how far a Hermite segment may stray from its curve
 LINEAR_TOLERANCE = 5e-4     # LINEAR: how far a segment may stray; viewers are checked at 1e-3
@@ -44,20 +45,6 @@ class KeyOptions:
     tolerance: float = TOLERANCE
     linear_tolerance: float = LINEAR_TOLERANCE
     rotation_tolerance: float = ROTATION_TOLERANCE
-
-
-@dataclass(frozen=True)
-class Keyframes:
-    interpolation: str            # "CUBICSPLINE" | "LINEAR"
-    morphs: tuple[str, ...]       # rows
-    times: np.ndarray             # (K,) float32 seconds
-    values: np.ndarray            # (M, K): a row per morph
-    in_tangents: np.ndarray       # (M, K) per second; zeros for LINEAR
-    out_tangents: np.ndarray
-
-    @property
-    def count(self) -> int:
-        return len(self.times)
 
 
 def _f32(t: float) -> float:
@@ -169,34 +156,47 @@ def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
     morphs = tuple(timeline.curves)
     own = [curve_keys(curve, tolerance) for curve in timeline.curves.values()]
     t = sorted_unique(np.concatenate([np.array([0.0, _f32(timeline.duration)]), *(k.times for k in own)]))
-    values, ins, outs = (np.zeros((len(morphs), len(t))) for _ in range(3))   # a row per morph
-    for j, keys in enumerate(own):
+    tracks = []
+    for keys in own:
         if not len(keys.times):
+            tracks.append(track(np.zeros(0, dtype=np.int64), np.zeros(0)))
             continue
-        mine = np.searchsorted(t, keys.times)
-        values[j], outs[j] = keys.at(t, mine)
-        ins[j] = outs[j]
-        ins[j, mine] = keys.in_tangents          # slopes break only at a curve's own keys
-    keep = changing(values, ins, outs)
-    return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32), values[:, keep], ins[:, keep], outs[:, keep])
+        # from its first key to its last; before and after, the curve rests (tangents 0)
+        lo = 0 if _off_rest(keys.before) else int(np.searchsorted(t, keys.times[0]))
+        hi = len(t) if _off_rest(keys.values[-1]) else int(np.searchsorted(t, keys.times[-1], "right"))
+        part = t[lo:hi]
+        mine = np.searchsorted(part, keys.times)
+        values, outs = keys.at(part, mine)
+        ins = outs.copy()
+        ins[mine] = keys.in_tangents          # slopes break only at a curve's own keys
+        tracks.append(track(np.arange(lo, hi), values, ins, outs))
+    keep = changing_keys(tracks, len(t), tangents=True)
+    return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32), kept(tracks, keep))
+
+
+def _off_rest(value: float) -> bool:
+    """Not +0.0, the value every key off a track stands for: such keys are written."""
+    return not (value == 0 and not np.signbit(value))
 
 
 def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
-    morphs = tuple(timeline.curves)
     count = int(np.floor(timeline.duration * fps + 1e-9)) + 1
     t = np.arange(count, dtype=np.float64) / fps
     if t[-1] < timeline.duration - 1e-9:
         t = np.append(t, timeline.duration)
     t = t.astype(np.float32).astype(np.float64)
-    values = np.zeros((len(morphs), len(t)), dtype=np.float32)   # a row per morph, as the file stores it
-    for j, morph in enumerate(morphs):
-        curve = timeline.curves[morph]
-        inside = curve.support(t)          # neutral (0) everywhere else
-        values[j, inside] = curve.value(t[inside])
-    keep = changing(values)
-    values = values[:, keep]
-    zeros = np.zeros_like(values)
-    return Keyframes("LINEAR", morphs, t[keep].astype(np.float32), values, zeros, zeros)
+    return _linear_on(timeline, t)
+
+
+def _linear_on(timeline: Timeline, t: np.ndarray) -> Keyframes:
+    """LINEAR keys at the times t, each curve evaluated only where it is under way (neutral,
+    0, everywhere else), as float32, as the file stores them."""
+    tracks = []
+    for curve in timeline.curves.values():
+        at = np.flatnonzero(curve.support(t))
+        tracks.append(track(at, curve.value(t[at]).astype(np.float32)))
+    keep = changing_keys(tracks, len(t))
+    return Keyframes("LINEAR", tuple(timeline.curves), t[keep].astype(np.float32), kept(tracks, keep))
 
 
 def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> Keyframes:
@@ -210,7 +210,6 @@ def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> Keyf
     curve that bends most (the best spacing for a piecewise-linear fit), as many as its
     integral says; an interval where a segment's bound is still over gets as many more
     keys as the excess says, until none is."""
-    morphs = tuple(timeline.curves)
     curves = list(timeline.curves.values())
     parts = [np.array([0.0, timeline.duration])]
     for curve in curves:
@@ -240,15 +239,7 @@ def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> Keyf
         more = np.minimum(most[todo], np.maximum(count[todo] + 1, np.ceil(count[todo] * np.sqrt(worst / tolerance))))
         todo, more = todo[more > count[todo]], more[more > count[todo]]
         count[todo] = more
-    t = _f32_times(np.concatenate([edges, *inner.values()]))
-    values = np.zeros((len(morphs), len(t)), dtype=np.float32)   # a row per morph, as the file stores it
-    for j, curve in enumerate(curves):
-        inside = curve.support(t)
-        values[j, inside] = curve.value(t[inside])
-    keep = changing(values)
-    values = values[:, keep]
-    zeros = np.broadcast_to(np.float32(0.0), values.shape)
-    return Keyframes("LINEAR", morphs, t[keep].astype(np.float32), values, zeros, zeros)
+    return _linear_on(timeline, _f32_times(np.concatenate([edges, *inner.values()])))
 
 
 def _f32_times(t: np.ndarray) -> np.ndarray:

@@ -100,10 +100,11 @@ def score_doc(result, sources=None) -> dict:
         sources_ = curve.sources()
         rows = []
         times = keys.times.tolist()
+        values, ins, outs = (keys.row(j, part) for part in ("values", "in_tangents", "out_tangents"))
         for k, (t, active) in enumerate(zip(times, _under_way(sources_, times))):
-            row = {"t": _r(t), "value": _r(keys.values[j, k])}
+            row = {"t": _r(t), "value": _r(values[k])}
             if keys.interpolation == "CUBICSPLINE":
-                row["in"], row["out"] = _r(keys.in_tangents[j, k]), _r(keys.out_tangents[j, k])
+                row["in"], row["out"] = _r(ins[k]), _r(outs[k])
             row["from"] = active
             rows.append(row)
         factors = getattr(curve, "factors", None)       # a corrective: the product of its AUs
