@@ -505,3 +505,42 @@ def test_combination_policies_are_read_into_a_type():
     assert (combine.policy("AU12"), combine.policy("AU4")) == ("priority", "max")
     assert (combine.priority_of("r1"), combine.priority_of("r2")) == (2.0, 0.0)
     assert Combine().policy("AU12") == "sum"
+
+
+def reference_clamp_warnings(curve):
+    """clamp_warnings as first written: the raw sum on every sample, every source's span
+    checked one by one (the fast one evaluates only where the weights under way can pass
+    a bound)."""
+    from azeec.base.diagnostics import codes as diag
+    from azeec.pipeline.schedule import DEFAULT_COMBINE, _names, _samples, _stretches
+    if not curve.may_leave_range():
+        return []
+    t = _samples(curve)
+    raw, _ = curve.raw(t)
+    out = (raw > curve.high + 1e-9) | (raw < curve.low - 1e-9)
+    found = []
+    for i, j in _stretches(out):
+        excess = np.where(raw[i:j + 1] > curve.high, raw[i:j + 1] - curve.high, curve.low - raw[i:j + 1])
+        worst = i + int(np.argmax(excess))
+        at = float(t[worst])
+        bound = curve.high if raw[worst] > curve.high else curve.low
+        active = [c for c in curve.sources() if c.envelope.start <= at <= c.envelope.end]
+        found.append(diag.clamped(active[0].span if active else None, morph=curve.morph, raw=raw[worst], at=at,
+                                  bound=bound, start=t[i], end=t[j], rules=_names(active),
+                                  combine_file=DEFAULT_COMBINE))
+    return found
+
+
+@pytest.mark.parametrize("seed", range(150))
+def test_clamp_warnings_are_those_of_every_sample(seed):
+    from randomcurves import random_timeline
+    from azeec.pipeline.schedule import clamp_warnings
+    for curve in random_timeline(seed).curves.values():
+        assert clamp_warnings(curve) == reference_clamp_warnings(curve)
+
+
+def test_random_curves_do_clamp():
+    """The property test above compares warnings, not only their absence."""
+    from randomcurves import random_timeline
+    warned = sum(len(reference_clamp_warnings(c)) for seed in range(150) for c in random_timeline(seed).curves.values())
+    assert warned >= 100

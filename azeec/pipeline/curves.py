@@ -62,7 +62,7 @@ class MorphCurve:
         t, order = in_order(t)
         value, slope = self._raw_sorted(t, side)
         if self.may_leave_range():
-            near = np.flatnonzero(self._may_leave_at(t))
+            near = np.flatnonzero(self.may_leave_at(t))
             if len(near):
                 probe, _ = self._raw_sorted(t[near] + side * EPS, side)
                 slope[near] = np.where((probe > self.high) | (probe < self.low), 0.0, slope[near])
@@ -140,7 +140,9 @@ class MorphCurve:
             return above, down(t) < self.low - ROUNDING
         return above, np.zeros_like(above)
 
-    def _may_leave_at(self, t: np.ndarray) -> np.ndarray:
+    def may_leave_at(self, t: np.ndarray) -> np.ndarray:
+        """Where the weights under way could take the sum out of the morph's range (elsewhere
+        the clamp cannot hold, and neither slopes nor warnings need it)."""
         above, below = self.may_pass(t)
         return above | below
 

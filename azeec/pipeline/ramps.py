@@ -62,25 +62,37 @@ class Envelope:
     ramps: tuple[Ramp, ...]
     start: float = field(init=False)     # kept, not derived on each use: long utterances ask often
     end: float = field(init=False)
+    in_order: bool = field(init=False)   # the ramps start in time order (motion.py's always do)
 
     def __post_init__(self):
         self.start, self.end = self.ramps[0].t0, self.ramps[-1].t1
+        starts = [r.t0 for r in self.ramps]
+        self.in_order = all(a <= b for a, b in zip(starts, starts[1:]))
 
     def eval_slice(self, t: np.ndarray, side: float = 1.0):
         """(lo, hi, value, slope) over the sorted times t[lo:hi] the envelope
-        can touch; outside that slice both are zero."""
+        can touch; outside that slice both are zero. At each time the last ramp begun
+        just beside it holds: with the ramps in time order, each ramp is evaluated only
+        on the times up to the next one's start."""
         lo = int(np.searchsorted(t, self.start - REACH, "left"))
         hi = int(np.searchsorted(t, self.end + REACH, "right"))
         part = t[lo:hi]
         probe = part + side * EPS
         value = np.zeros_like(part)
         slope = np.zeros_like(part)
-        for ramp in self.ramps:
-            after = probe >= ramp.t0
-            inside = after & (probe < ramp.t1)
-            v, s = ramp.eval(part)
-            value = np.where(after, v, value)
-            slope = np.where(inside, s, np.where(after, 0.0, slope))
+        if not self.in_order:
+            for ramp in self.ramps:
+                after = probe >= ramp.t0
+                inside = after & (probe < ramp.t1)
+                v, s = ramp.eval(part)
+                value = np.where(after, v, value)
+                slope = np.where(inside, s, np.where(after, 0.0, slope))
+            return lo, hi, value, slope
+        cuts = np.searchsorted(probe, [r.t0 for r in self.ramps], "left").tolist() + [len(part)]
+        for ramp, a, b in zip(self.ramps, cuts, cuts[1:]):
+            if a < b:
+                value[a:b], s = ramp.eval(part[a:b])
+                slope[a:b] = np.where(probe[a:b] < ramp.t1, s, 0.0)
         return lo, hi, value, slope
 
     def eval(self, t: np.ndarray, side: float = 1.0):

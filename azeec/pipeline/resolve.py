@@ -23,7 +23,7 @@ from azeec.base.limits import MAX_CONSTRAINTS, MAX_DURATION, MAX_PLACEMENTS
 from azeec.data.morphset import MorphSet
 from azeec.data.constraints import ManualConstraint, MorphConstraint
 from azeec.pipeline.score import Block, Score
-from azeec.pipeline.timing import EMPTY, Fragment, check_times, letters, move, place, retimed
+from azeec.pipeline.timing import EMPTY, Fragment, Placed, check_times, laid_out, letters, move, place, retimed
 from azeec.pipeline.wording import atom_hint, described, written
 
 
@@ -61,14 +61,15 @@ class Resolver:
         checked = [checker.utterance(u) for u in module.utterances]
         errors = [d for d in checker.diagnostics if d.is_error]
         self.diagnostics += [d for d in checker.diagnostics if not d.is_error]
-        fragments: list[Fragment] = []
+        fragments: list[tuple[Fragment, list]] = []
         if not errors:
             for utterance, node in zip(module.utterances, checked):
                 ctx = _Context("<utterance>", utterance.span, ())
                 try:
                     fragment = self._expect_score(self.evaluate(node, {}, ctx), node, "an utterance")
-                    check_times(fragment, utterance.span)
-                    fragments.append(fragment)
+                    placed = laid_out(fragment)
+                    check_times(fragment, placed, utterance.span)
+                    fragments.append((fragment, placed))
                 except CompileError as exc:
                     errors += exc.diagnostics
         if errors:
@@ -76,9 +77,10 @@ class Resolver:
         blocks: list[Block] = []
         extents: list[tuple[float, float]] = []
         cursor = rest
-        for index, fragment in enumerate(fragments):
+        for index, (fragment, placed) in enumerate(fragments):
             at = move(cursor - fragment.start)
-            blocks += [retimed(b, start=at(b.start), end=at(b.end), utterance=index) for b in fragment.blocks]
+            blocks += [retimed(b, start=at(start), end=at(end), label=label, utterance=index)
+                       for b, start, end, label in placed]
             extents.append((at(fragment.start), at(fragment.end)))
             cursor = extents[-1][1] + rest
         duration = (extents[-1][1] + rest) if extents else 0.0
@@ -144,7 +146,7 @@ class Resolver:
         origin = span if span.file in self.user_files else ctx.origin
         block = Block("sign", label, 0.0, duration, gloss, origin, span, path=ctx.path + (gloss,),
                       placement=placement)
-        return Fragment((block,), 0.0, duration)
+        return Fragment((block,), 0.0, duration, 1)
 
     # -- constraints -------------------------------------------------------
     def _morph(self, node: n.MorphNode, env, ctx) -> n.Constraints:
@@ -228,7 +230,7 @@ class Resolver:
         kind = "face" if morphs or not carried else "manual"
         block = Block(kind, "", 0.0, duration, ctx.rule, ctx.origin, node.span, morphs, motion,
                       carried, ctx.path)
-        return Fragment((block,), 0.0, duration)
+        return Fragment((block,), 0.0, duration, 1)
 
     def _warn_carried(self, manual: tuple[ManualConstraint, ...]) -> None:
         """W102 / W103 once per constraint written outside the built-in templates."""
@@ -248,7 +250,7 @@ class Resolver:
         if not isinstance(duration, float) or duration <= 0:
             raise CompileError(diag.hold_duration(node.duration.span))
         block = Block("hold", "", 0.0, duration, ctx.rule, ctx.origin, node.span, path=ctx.path)
-        return Fragment((block,), 0.0, duration)
+        return Fragment((block,), 0.0, duration, 1)
 
     def _nothing(self, node, env, ctx) -> Fragment:
         return EMPTY
@@ -258,7 +260,7 @@ class Resolver:
         placed: dict[str, Fragment] = {}
         previous: Fragment | None = None
         extents: list[Fragment] = []
-        blocks: list[Block] = []
+        blocks: list[Placed] = []
         for part in node.blocks:
             label = part.label
             fragment = self._expect_score(self.evaluate(part.value, env, ctx), part.value, f"block {label}", env, ctx)
@@ -270,17 +272,18 @@ class Resolver:
             at = place(fragment, part, placed)
             placed[label] = previous = Fragment((), at(fragment.start), at(fragment.end))   # its extent
             extents.append(previous)
-            blocks += self._moved(fragment, at, label, ctx)
+            blocks.append(self._moved(fragment, at, label, ctx))
         if not extents:
             return EMPTY
-        return Fragment(tuple(blocks), min(f.start for f in extents), max(f.end for f in extents))
+        return Fragment(tuple(blocks), min(f.start for f in extents), max(f.end for f in extents),
+                        sum(p.fragment.count for p in blocks))
 
-    def _moved(self, fragment: Fragment, at, label: str, ctx: _Context) -> list[Block]:
-        self._placements += len(fragment.blocks)
+    def _moved(self, fragment: Fragment, at, label: str, ctx: _Context) -> Placed:
+        """The part placed, its blocks moved when laid out (nested syncs would copy them at every level)."""
+        self._placements += fragment.count
         if self._placements > MAX_PLACEMENTS:
             raise CompileError(diag.too_many_placements(ctx.origin, limit=MAX_PLACEMENTS))
-        return [retimed(b, start=at(b.start), end=at(b.end), label=f"{b.label}.{label}" if b.label else label)
-                for b in fragment.blocks]      # moved and labelled in one copy
+        return Placed(fragment, at, label)
 
     def _series(self, node: n.SeriesNode, env, ctx) -> Fragment:
         """The items one after another, `gap` seconds apart, labelled A, B, C, ...;
@@ -290,7 +293,7 @@ class Resolver:
         gap = self.evaluate(node.gap, env, ctx)
         if not isinstance(gap, float) or gap < 0:
             raise CompileError(diag.series_gap(node.gap.span))
-        blocks: list[Block] = []
+        blocks: list[Placed] = []
         cursor: float | None = None
         first = 0.0
         for index, value in enumerate(items):
@@ -302,11 +305,11 @@ class Resolver:
                 at, first = move(-fragment.start), 0.0
             else:
                 at = move(cursor + gap - fragment.start)
-            blocks += self._moved(fragment, at, label, ctx)
+            blocks.append(self._moved(fragment, at, label, ctx))
             cursor = at(fragment.end)
         if cursor is None:
             return EMPTY
-        return Fragment(tuple(blocks), first, cursor)
+        return Fragment(tuple(blocks), first, cursor, sum(p.fragment.count for p in blocks))
 
     # -- helpers -----------------------------------------------------------
     def _expect_score(self, value, node, what: str, env: dict[str, Bound] | None = None,

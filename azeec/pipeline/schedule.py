@@ -120,10 +120,18 @@ def corrective_curves(curves: dict[str, MorphCurve], morphset: MorphSet) -> dict
     for corrective in morphset.correctives:
         if all(au in curves for au in corrective.aus):
             curve = CorrectiveCurve(corrective.name, tuple(curves[au] for au in corrective.aus))
-            t = _samples(curve)
-            if len(t) and np.any(curve.support(t)) and np.max(curve.value(t)) > 1e-9:
+            if _ever_above(curve, 1e-9):
                 out[corrective.name] = curve
     return out
+
+
+def _ever_above(curve: CorrectiveCurve, level: float, chunk: int = 4096) -> bool:
+    """Whether the product passes `level` on the samples across its knot intervals: looked
+    for only where every factor is under way (elsewhere it is 0), a chunk at a time, up to
+    the first sample above."""
+    t = _samples(curve)
+    inside = t[curve.support(t)] if len(t) else t
+    return any(np.max(curve.value(inside[k:k + chunk])) > level for k in range(0, len(inside), chunk))
 
 
 def _moves(curve: MorphCurve) -> bool:
@@ -160,15 +168,20 @@ def clamp_warnings(curve: MorphCurve, combine_file: str = DEFAULT_COMBINE) -> li
     if not curve.may_leave_range():
         return []
     t = _samples(curve)
-    raw, _ = curve.raw(t)
-    out = (raw > curve.high + 1e-9) | (raw < curve.low - 1e-9)
+    near = np.flatnonzero(curve.may_leave_at(t))    # elsewhere the weights under way cannot pass a bound
+    raw = np.zeros_like(t)
+    raw[near] = curve.raw(t[near])[0]
+    out = np.zeros(len(t), dtype=bool)
+    out[near] = (raw[near] > curve.high + 1e-9) | (raw[near] < curve.low - 1e-9)
     found: list[Diagnostic] = []
+    sources = curve.sources()
+    starts, ends = (np.concatenate([pool.spans[k] for pool in curve.pools]) for k in (0, 1))   # in sources' order
     for i, j in _stretches(out):
         excess = np.where(raw[i:j + 1] > curve.high, raw[i:j + 1] - curve.high, curve.low - raw[i:j + 1])
         worst = i + int(np.argmax(excess))
         at = float(t[worst])
         bound = curve.high if raw[worst] > curve.high else curve.low
-        active = [c for c in curve.sources() if c.envelope.start <= at <= c.envelope.end]
+        active = [sources[k] for k in np.flatnonzero((starts <= at) & (at <= ends))]
         found.append(diag.clamped(active[0].span if active else None, morph=curve.morph, raw=raw[worst], at=at,
                                   bound=bound, start=t[i], end=t[j], rules=_names(active),
                                   combine_file=combine_file))

@@ -18,10 +18,44 @@ from azeec.pipeline.score import Block
 
 @dataclass(frozen=True)
 class Fragment:
-    """A score under construction: blocks in local time and their extent."""
-    blocks: tuple[Block, ...]
+    """A score under construction: blocks in local time and their extent. Its pieces are
+    blocks and parts placed by a sync or a series (`Placed`): moving a part wraps it, and
+    each block is made once, at its final times (`laid_out`), however deep syncs nest."""
+    blocks: tuple[Block | Placed, ...]
     start: float
     end: float
+    count: int = 0          # blocks in it, placed parts' included
+
+
+@dataclass(frozen=True)
+class Placed:
+    """A part of a sync or series: its fragment, the move that places it, its label."""
+    fragment: Fragment
+    at: object              # move(): local time -> the enclosing fragment's time
+    label: str
+
+
+def laid_out(fragment: Fragment) -> list[tuple[Block, float, float, str]]:
+    """(block as written, start, end, label) of every block, in order: each placed part's move
+    applied to its blocks' times, innermost first, and its label appended to theirs, as
+    moving a copy of them at each level would."""
+    found: list[tuple[Block, float, float, str]] = []
+    _walk(fragment.blocks, (), found)
+    return found
+
+
+def _walk(pieces, moves: tuple, found: list) -> None:
+    """laid_out over pieces under `moves` ((move, label), innermost first); a module
+    function, not a closure: a compile leaves no cycles for the paused collector."""
+    for piece in pieces:
+        if isinstance(piece, Placed):
+            _walk(piece.fragment.blocks, ((piece.at, piece.label),) + moves, found)
+            continue
+        start, end, label = piece.start, piece.end, piece.label
+        for at, outer in moves:
+            start, end = at(start), at(end)
+            label = f"{label}.{outer}" if label else outer
+        found.append((piece, start, end, label))
 
 
 def move(dt: float, scale: float = 1.0, pivot: float = 0.0):
@@ -82,9 +116,10 @@ def letters(index: int) -> str:
     return label
 
 
-def check_times(fragment: Fragment, span: Span) -> None:
-    """E117: times must stay finite and within MAX_DURATION (float32 in the file)."""
-    times = [fragment.start, fragment.end] + [t for b in fragment.blocks for t in (b.start, b.end)]
+def check_times(fragment: Fragment, blocks: list[tuple[Block, float, float, str]], span: Span) -> None:
+    """E117: times must stay finite and within MAX_DURATION (float32 in the file); `blocks`:
+    the fragment laid out."""
+    times = [fragment.start, fragment.end] + [t for _, start, end, _ in blocks for t in (start, end)]
     bad = next((t for t in times if not (math.isfinite(t) and abs(t) <= MAX_DURATION)), None)
     if bad is not None or not fragment.end - fragment.start <= MAX_DURATION:
         shown = bad if bad is not None else fragment.end - fragment.start

@@ -1,0 +1,121 @@
+"""Sparse keys held to the dense arrays they stand for: keys and export work on tracks
+((key index, value) pairs per morph), and must keep exactly the keys, and write exactly the
+bytes, that morph x key arrays would. The references here are the dense forms, written out
+plainly: keys.changing over a (morphs, keys) array, and a weights accessor built from full
+rows of every driven target."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from azeec.gltf.avatar import MorphTarget
+from azeec.gltf.export import Binding, _output_fields, _weights, driven
+from azeec.pipeline.keys import changing
+from azeec.pipeline.tracks import Keyframes, changing_keys, kept
+
+F32 = np.float32
+
+
+def random_rows(rng, morphs: int, count: int, dtype) -> np.ndarray:
+    """Rows mostly at rest, with runs of held values, steps and a few -0.0."""
+    rows = np.zeros((morphs, count), dtype=dtype)
+    for row in rows:
+        for _ in range(rng.integers(0, 4)):
+            a = int(rng.integers(0, count))
+            b = min(count, a + int(rng.integers(1, 12)))
+            row[a:b] = rng.choice([rng.uniform(-1.2, 1.2), 1.0, 0.5]) if rng.random() < 0.5 else rng.uniform(-1, 1, b - a)
+        row[rng.random(count) < 0.05] = -0.0
+    return rows
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("seed", range(120))
+def test_tracks_keep_the_keys_dense_rows_keep(seed):
+    rng = np.random.default_rng(seed)
+    morphs, count = int(rng.integers(0, 5)), int(rng.integers(1, 60))
+    cubic = bool(rng.integers(0, 2))
+    times = np.arange(count, dtype=F32)
+    if cubic:
+        values, ins, outs = (random_rows(rng, morphs, count, np.float64) for _ in range(3))
+        ins[rng.random(ins.shape) < 0.7] = 0.0
+        outs[rng.random(outs.shape) < 0.7] = 0.0
+        keys = Keyframes.from_dense("CUBICSPLINE", tuple(f"M{i}" for i in range(morphs)), times, values, ins, outs)
+        keep = changing(values, ins, outs)
+    else:
+        values = random_rows(rng, morphs, count, np.float32)
+        keys = Keyframes.from_dense("LINEAR", tuple(f"M{i}" for i in range(morphs)), times, values)
+        keep = changing(values)
+    assert sum(len(k.at) for k in keys.tracks) <= values.size        # sparse: no more than dense
+    assert np.array_equal(changing_keys(keys.tracks, count, tangents=cubic), keep)
+    after = Keyframes(keys.interpolation, keys.morphs, times[keep], kept(keys.tracks, keep))
+    assert same_bits(after.values, values[:, keep])
+    if cubic:
+        assert same_bits(after.in_tangents, ins[:, keep]) and same_bits(after.out_tangents, outs[:, keep])
+    else:
+        assert not after.in_tangents.any() and after.in_tangents.shape == values[:, keep].shape
+
+
+def dense_output(binding: Binding, keys: Keyframes) -> tuple[dict, list[bytes]]:
+    """The reference: each driven target's full row summed over its columns in float64,
+    stored as float32, keys x parts x targets; sparse over the nonzeros when smaller."""
+    width = len(binding.target.names)
+    parts = [keys.dense(p) for p in keys.parts]
+    full = np.zeros((keys.count, len(parts), width), dtype=F32)
+    used = sorted({index for _, index, _ in binding.columns})
+    for p, which in enumerate(parts):
+        for index in used:
+            row = np.zeros(keys.count)
+            for j, i, gain in binding.columns:
+                if i == index:
+                    np.add(row, which[j] if gain == 1.0 else gain * which[j], out=row)
+            full[:, p, index] = row
+    flat = full.reshape(-1)
+    views: list[bytes] = []
+
+    def add_view(data: bytes) -> int:
+        views.append(data)
+        return len(views) - 1
+    nonzero = np.flatnonzero(flat)
+    index_dtype = np.uint16 if flat.size <= 0xFFFF else np.uint32
+    if len(nonzero) and len(nonzero) * (4 + np.dtype(index_dtype).itemsize) < flat.size * 4:
+        fields = dict(count=flat.size, sparse={"count": len(nonzero)})
+        add_view(nonzero.astype(index_dtype).tobytes())
+        add_view(flat[nonzero].tobytes())
+    else:
+        fields = dict(count=flat.size)
+        add_view(flat.tobytes())
+    return fields, views
+
+
+@pytest.mark.parametrize("seed", range(80))
+def test_the_weights_accessor_is_what_dense_rows_give(seed):
+    rng = np.random.default_rng(seed)
+    morphs, count, width = int(rng.integers(1, 5)), int(rng.integers(1, 40)), int(rng.integers(1, 7))
+    cubic = bool(rng.integers(0, 2))
+    names = tuple(f"M{i}" for i in range(morphs))
+    times = np.arange(count, dtype=F32)
+    if cubic:
+        values, ins, outs = (random_rows(rng, morphs, count, np.float64) for _ in range(3))
+        keys = Keyframes.from_dense("CUBICSPLINE", names, times, values, ins, outs)
+    else:
+        keys = Keyframes.from_dense("LINEAR", names, times, random_rows(rng, morphs, count, np.float32))
+    columns = tuple((int(rng.integers(0, morphs)), int(rng.integers(0, width)),
+                     float(rng.choice([1.0, 0.5, -0.7, 1.3]))) for _ in range(rng.integers(1, 6)))
+    binding = Binding(MorphTarget(0, 0, tuple(f"t{i}" for i in range(width))), columns)
+    views: list[bytes] = []
+
+    def add_view(data: bytes) -> int:
+        views.append(data)
+        return len(views) - 1
+    fields = _output_fields(*_weights(binding, keys), count * len(keys.parts) * width, add_view)
+    expected, expected_views = dense_output(binding, keys)
+    assert fields["count"] == expected["count"]
+    assert ("sparse" in fields) == ("sparse" in expected)
+    if "sparse" in fields:
+        assert fields["sparse"]["count"] == expected["sparse"]["count"]
+    assert views == expected_views
+    for index, at, sums in driven(binding, keys):          # what overflow warnings read
+        assert np.all(np.diff(at) > 0) and len(at) == len(sums)
