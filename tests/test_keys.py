@@ -198,3 +198,18 @@ def test_long_utterances_keep_the_tolerance_where_float32_time_allows():
     t = t[t >= start - 1]
     played = np.interp(t, keys.times.astype(float), keys.values[0].astype(float))
     assert np.max(np.abs(played - curve.value(t))) <= LINEAR_TOLERANCE
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_keys_placed_window_by_window_are_those_of_one_window(seed, monkeypatch):
+    """linear_keys keys the timeline a window of intervals at a time, carrying the running
+    sum of mass from one to the next: any window size gives the very same keys."""
+    from azeec.pipeline import adaptive
+    timeline = random_timeline(seed)
+    monkeypatch.setattr(adaptive, "WINDOW", 1 << 30)
+    whole = linear_keys(timeline)
+    monkeypatch.setattr(adaptive, "WINDOW", 1 + seed % 3)
+    windowed = linear_keys(timeline)
+    assert whole.times.tobytes() == windowed.times.tobytes()
+    assert all(a.at.tobytes() == b.at.tobytes() and a.values.tobytes() == b.values.tobytes()
+               for a, b in zip(whole.tracks, windowed.tracks))

@@ -107,10 +107,10 @@ def test_the_weights_accessor_is_what_dense_rows_give(seed):
     binding = Binding(MorphTarget(0, 0, tuple(f"t{i}" for i in range(width))), columns)
     views: list[bytes] = []
 
-    def add_view(data: bytes) -> int:
-        views.append(data)
+    def add_view(data) -> int:
+        views.append(data.tobytes() if isinstance(data, np.ndarray) else data)
         return len(views) - 1
-    fields = _output_fields(*_weights(binding, keys), count * len(keys.parts) * width, add_view)
+    fields = _output_fields(*_weights(binding, keys), count * len(keys.parts) * width, add_view, "a weight")
     expected, expected_views = dense_output(binding, keys)
     assert fields["count"] == expected["count"]
     assert ("sparse" in fields) == ("sparse" in expected)

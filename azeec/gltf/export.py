@@ -155,8 +155,11 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
     views = doc.setdefault("bufferViews", [])
     accessors = doc.setdefault("accessors", [])
 
-    def add_view(data: bytes) -> int:
+    def add_view(data) -> int:
+        """A view of `data` (bytes, or an array, kept as it is rather than copied to bytes)."""
         nonlocal size
+        if isinstance(data, np.ndarray):
+            data = memoryview(np.ascontiguousarray(data)).cast("B")
         if size % 4:
             pieces.append(b"\x00" * (-size % 4))
             size += -size % 4
@@ -170,15 +173,14 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
         return len(accessors) - 1
 
     times = _finite(keyframes.times.astype(np.float32), "a key time")
-    time_accessor = add_accessor(bufferView=add_view(times.tobytes()), componentType=FLOAT, count=len(times),
+    time_accessor = add_accessor(bufferView=add_view(times), componentType=FLOAT, count=len(times),
                                  type="SCALAR", min=[float(times.min())], max=[float(times.max())]) \
         if bindings else None
     animation = {"name": name, "samplers": [], "channels": []}
     for binding in bindings:
-        flat, values = _weights(binding, keyframes)
-        _finite(values, f"a weight of node {binding.target.node}")
         count = keyframes.count * len(keyframes.parts) * len(binding.target.names)
-        output = add_accessor(**_output_fields(flat, values, count, add_view))
+        output = add_accessor(**_output_fields(*_weights(binding, keyframes), count, add_view,
+                                               f"a weight of node {binding.target.node}"))
         animation["samplers"].append({"input": time_accessor, "output": output,
                                       "interpolation": keyframes.interpolation})
         animation["channels"].append({"sampler": len(animation["samplers"]) - 1,
@@ -240,36 +242,46 @@ def _finite(values: np.ndarray, what: str) -> np.ndarray:
 def _weights(binding: Binding, keyframes: Keyframes) -> tuple[np.ndarray, np.ndarray]:
     """The node's sampler output as (position, float32 value) pairs, in increasing position:
     the output is a weight vector of all the node's targets per key and part (keys x parts x
-    targets, C order); every position left out holds +0.0."""
+    targets, C order); every position left out holds +0.0. The pairs come part by part and
+    target by target, each in key order, and are put in position order by counting the
+    pairs of each key (a key's pairs are in part then target order already)."""
     parts, width = len(keyframes.parts), len(binding.target.names)
-    flats, values = [], []
+    found = []
     for p, part in enumerate(keyframes.parts):
         for index, at, sums in driven(binding, keyframes, part):
             stored = sums.astype(np.float32)
             mine = (stored != 0) | np.signbit(stored)        # a -0.0 (float32 underflow) is written as is
-            flats.append((at[mine] * parts + p) * width + index)
-            values.append(stored[mine])
-    if not flats:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.float32)
-    flat, value = np.concatenate(flats), np.concatenate(values)
-    order = np.argsort(flat, kind="stable")
-    return flat[order], value[order]
+            found.append((p * width + index, at[mine], stored[mine]))
+    total = sum(len(at) for _, at, _ in found)
+    flat, values = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.float32)
+    if not total:
+        return flat, values
+    per_key = np.bincount(np.concatenate([at for _, at, _ in found]), minlength=keyframes.count)
+    filled = np.concatenate(([0], np.cumsum(per_key)[:-1]))       # the next free slot of each key
+    for offset, at, stored in found:
+        slot = filled[at]
+        flat[slot] = at.astype(np.int64) * (parts * width) + offset
+        values[slot] = stored
+        filled[at] += 1
+    return flat, values
 
 
-def _output_fields(flat: np.ndarray, values: np.ndarray, count: int, add_view) -> dict:
-    """The sampler output, `count` floats of which those at `flat` are `values`: sparse over
-    zeros when that is smaller, dense floats otherwise."""
+def _output_fields(flat: np.ndarray, values: np.ndarray, count: int, add_view, what: str) -> dict:
+    """The sampler output, `count` floats of which those at `flat` are `values` (all finite,
+    E118): sparse over zeros when that is smaller, dense floats otherwise."""
+    _finite(values, what)
     nonzero = values != 0
     index_type, index_dtype = (UNSIGNED_SHORT, np.uint16) if count <= 0xFFFF else (UNSIGNED_INT, np.uint32)
     stored = int(np.count_nonzero(nonzero))
     sparse_size = stored * (4 + np.dtype(index_dtype).itemsize)
     base = dict(componentType=FLOAT, count=int(count), type="SCALAR")
     if stored and sparse_size < count * 4:
-        indices = add_view(flat[nonzero].astype(index_dtype).tobytes())
-        data = add_view(values[nonzero].astype(np.float32).tobytes())
+        every = stored == len(values)             # no -0.0 among them: no copy to leave it out
+        indices = add_view((flat if every else flat[nonzero]).astype(index_dtype))
+        data = add_view(values if every else values[nonzero])
         return dict(base, sparse={"count": stored,
                                   "indices": {"bufferView": indices, "componentType": index_type},
                                   "values": {"bufferView": data}})
     dense = np.zeros(count, dtype=np.float32)
     dense[flat] = values
-    return dict(base, bufferView=add_view(dense.tobytes()))
+    return dict(base, bufferView=add_view(dense))

@@ -177,6 +177,7 @@ class Bend:
     rows: np.ndarray
     f2: np.ndarray        # (rows, grid points)
     spread: np.ndarray    # (rows,)
+    peak: np.ndarray      # (rows,) the largest |f''| at its grid points
 
 
 def bending(curves, a: np.ndarray, b: np.ndarray):
@@ -203,7 +204,7 @@ def bending(curves, a: np.ndarray, b: np.ndarray):
         spread = SPREAD * np.abs(f2[:, :-2] - 2.0 * f2[:, 1:-1] + f2[:, 2:]).max(axis=1, initial=0.0)
         f2 = np.concatenate([2 * f2[:, :1] - f2[:, 1:2], f2, 2 * f2[:, -1:] - f2[:, -2:-1]], axis=1)
         envelope[rows] = np.maximum(envelope[rows], np.abs(f2) + spread[:, None])
-        bends.append(Bend(rows, f2, spread))
+        bends.append(Bend(rows, f2, spread, np.abs(f2).max(axis=1, initial=0.0)))
     return envelope, bends
 
 

@@ -58,10 +58,16 @@ class CorrectiveCurve:
 
     def support(self, t: np.ndarray) -> np.ndarray:
         """Where every factor is under way (elsewhere one of them, and so the product, is 0)."""
-        inside = np.ones(len(t), dtype=bool)
-        for f in self.factors:
-            inside &= f.support(t)
+        inside = np.zeros(len(t), dtype=bool)
+        inside[self.support_at(t)] = True
         return inside
+
+    def support_at(self, t: np.ndarray) -> np.ndarray:
+        """The indices of the sorted times t that `support` holds, increasing."""
+        at = self.factors[0].support_at(t)
+        for f in self.factors[1:]:
+            at = np.intersect1d(at, f.support_at(t), assume_unique=True)
+        return at
 
     def may_leave_range(self) -> bool:
         return False

@@ -82,13 +82,18 @@ class MorphCurve:
     def support(self, t: np.ndarray) -> np.ndarray:
         """Which of the sorted times t fall where some contribution is under way
         (outside, every envelope is neutral)."""
+        inside = np.zeros(len(t), dtype=bool)
+        inside[self.support_at(t)] = True
+        return inside
+
+    def support_at(self, t: np.ndarray) -> np.ndarray:
+        """The indices of the sorted times t that `support` holds, increasing: made from the
+        stretches' index ranges, so a curve under way on a small part of a long animation
+        costs that part."""
         starts, ends = self._stretches
         lo = np.searchsorted(t, starts - MARGIN, "left")
         hi = np.searchsorted(t, ends + MARGIN, "right")
-        marks = np.zeros(len(t) + 1, dtype=np.int64)
-        np.add.at(marks, lo, 1)
-        np.add.at(marks, hi, -1)
-        return np.cumsum(marks[:-1]) > 0
+        return ranges(lo, hi)
 
     @functools.cached_property
     def _stretches(self) -> tuple[np.ndarray, np.ndarray]:
@@ -172,3 +177,17 @@ class MorphCurve:
 
     def sources(self) -> tuple[Contribution, ...]:
         return self.own + self.borrowed
+
+
+def ranges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The integers in the union of [lo, hi) (lo increasing), increasing."""
+    keep = hi > lo
+    lo, hi = lo[keep], np.maximum.accumulate(hi[keep]) if keep.any() else hi[keep]
+    if not len(lo):
+        return np.zeros(0, dtype=np.int64)
+    new = np.concatenate(([True], lo[1:] > hi[:-1]))            # a range not joined to those before
+    last = np.concatenate((new[1:], [True]))
+    lo, hi = lo[new], hi[last]
+    n = hi - lo
+    return np.repeat(lo - np.concatenate(([0], np.cumsum(n)[:-1])), n) + np.arange(int(n.sum()))
+

@@ -14,12 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 
 PARTS = {"LINEAR": ("values",), "CUBICSPLINE": ("in_tangents", "values", "out_tangents")}   # the file's order
+INDEX = np.int32        # a track's key indices: keys stay far below 2^31 (MAX_DURATION at float32 steps)
 
 
 @dataclass(frozen=True)
 class Track:
     """One morph's keys away from rest: sorted key indices and what the morph has there."""
-    at: np.ndarray                          # (n,) int64, increasing
+    at: np.ndarray                          # (n,) INDEX, increasing
     values: np.ndarray                      # (n,) float32 (LINEAR) or float64 (CUBICSPLINE)
     in_tangents: np.ndarray | None = None   # (n,) per second; None for LINEAR
     out_tangents: np.ndarray | None = None
@@ -38,8 +39,21 @@ def track(at: np.ndarray, values: np.ndarray, ins: np.ndarray | None = None,
         if tangent is not None:
             rest &= (tangent == 0) & ~np.signbit(tangent)
     keep = np.flatnonzero(~rest)
-    return Track(np.asarray(at, dtype=np.int64)[keep], values[keep],
+    return Track(np.asarray(at)[keep].astype(INDEX), values[keep],
                  *(None if x is None else x[keep] for x in (ins, outs)))
+
+
+CHUNK = 1 << 18     # times a curve is evaluated at in one go: its temporaries stay small
+
+
+def linear_track(curve, t: np.ndarray) -> Track:
+    """A curve's LINEAR track on the sorted times t: its float32 values where it is under way
+    (support_at), evaluated a chunk at a time."""
+    at = curve.support_at(t)
+    values = np.empty(len(at), dtype=np.float32)
+    for k in range(0, len(at), CHUNK):
+        values[k:k + CHUNK] = curve.value(t[at[k:k + CHUNK]])
+    return track(at, values)
 
 
 @dataclass(frozen=True)
@@ -131,6 +145,6 @@ def kept(tracks, keep: np.ndarray) -> tuple[Track, ...]:
     out = []
     for keys in tracks:
         mine = keep[keys.at]
-        out.append(Track(index[keys.at[mine]], keys.values[mine],
+        out.append(Track(index[keys.at[mine]].astype(INDEX), keys.values[mine],
                          *(None if x is None else x[mine] for x in (keys.in_tangents, keys.out_tangents))))
     return tuple(out)
