@@ -34,6 +34,8 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
     knots = [0.0, duration] + [k for c in channels.values() for k in c.knots()]
     times = sorted_unique(np.clip(np.array(knots), 0.0, duration).astype(np.float32).astype(np.float64))
     a, b = times[:-1], times[1:]
+    # where no channel is under way, at either end nor at a probe, the bone rests: nothing to check
+    a, b = (x[_moving(channels.values(), a, b)] for x in (a, b))
     for _ in range(MAX_DEPTH):
         if not len(a):
             break
@@ -53,6 +55,15 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
     q, v = rotation(times)
     keep = changing(q.T)
     return RotationKeys(bone, times[keep], q[keep], {k: x[keep] for k, x in v.items()})
+
+
+def _moving(channels, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The intervals [a, b] where some channel is under way at an end or at a probe."""
+    probe = (a[:, None] + (b - a)[:, None] * PROBES[None, :]).reshape(-1)
+    moving = np.zeros(len(a), dtype=bool)
+    for curve in channels:
+        moving |= curve.support(a) | curve.support(b) | curve.support(probe).reshape(len(a), -1).any(axis=1)
+    return moving
 
 
 def _slerp(qa: np.ndarray, qb: np.ndarray, u: np.ndarray) -> np.ndarray:

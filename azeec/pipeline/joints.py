@@ -143,20 +143,27 @@ def quaternions(yaw, pitch, roll) -> np.ndarray:
     one length: turn (about +y), then raise (about -x), then tilt (about -z), each in the
     frame the previous one left."""
     y, p, r = (np.radians(np.asarray(a, dtype=np.float64)) * 0.5 for a in (yaw, pitch, roll))
-    qy = np.stack([np.zeros_like(y), np.sin(y), np.zeros_like(y), np.cos(y)], -1)
-    qp = np.stack([-np.sin(p), np.zeros_like(p), np.zeros_like(p), np.cos(p)], -1)
-    qr = np.stack([np.zeros_like(r), np.zeros_like(r), -np.sin(r), np.cos(r)], -1)
-    return multiply(multiply(qy, qp), qr)
+    zero = np.zeros_like(y)
+    qy = (zero, np.sin(y), zero, np.cos(y))
+    qp = (-np.sin(p), zero, zero, np.cos(p))
+    qr = (zero, zero, -np.sin(r), np.cos(r))
+    return np.stack(_product(_product(qy, qp), qr), -1)
 
 
 def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton products a * b of (..., 4) quaternions stored (x, y, z, w)."""
-    ax, ay, az, aw = np.moveaxis(a, -1, 0)
-    bx, by, bz, bw = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz], -1)
+    return np.stack(_product(np.moveaxis(a, -1, 0), np.moveaxis(b, -1, 0)), -1)
+
+
+def _product(a, b) -> tuple:
+    """The Hamilton product on quaternions given as their four component arrays (each
+    contiguous: the products of long rows of rotations run on them, not on strided views)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz)
 
 
 def conjugate(q: np.ndarray) -> np.ndarray:
