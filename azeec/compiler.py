@@ -14,7 +14,7 @@ from pathlib import Path
 
 from azeec.base.diagnostics import CompileError, Diagnostic, Sources, Span
 from azeec.base.diagnostics import codes as diag
-from azeec.base.limits import MAX_PROFILE_BYTES, MAX_SAMPLES, read_text, text_read
+from azeec.base.limits import MAX_PROFILE_BYTES, MAX_SAMPLES, inputs_read, note_reads, read_text, reads_since, text_read
 from azeec.data.library import load_library, set_combine
 from azeec.data.morphset import load_morphset
 from azeec.gltf.avatar import load_avatar
@@ -59,6 +59,33 @@ class Result:
     diagnostics: tuple[Diagnostic, ...] = ()   # warnings and notes (errors raise CompileError)
 
 
+class Shared:
+    """What the compiles of one batch load once (the command line's `compile A B ...`): the
+    library and the avatar, by the options that name them. The files a load read are noted
+    as read by every compile that reuses it (its E303 check, its depfile). A load that
+    fails is not kept: each compile reports it."""
+
+    def __init__(self) -> None:
+        self._loaded: dict[tuple, tuple[object, dict]] = {}
+
+    def get(self, key: tuple, load: Callable[[], object]):
+        if key in self._loaded:
+            value, reads = self._loaded[key]
+            note_reads(reads)
+            return value
+        before = inputs_read()
+        value = load()
+        self._loaded[key] = (value, reads_since(before))
+        return value
+
+
+def _load_library(options: Options):
+    library = load_library(list(options.lexicons), list(options.rules))
+    if options.combine is not None:
+        set_combine(library, read_text(options.combine, "combination file", MAX_PROFILE_BYTES), str(options.combine))
+    return library
+
+
 Clock = Callable[[str], AbstractContextManager]
 """clock(stage) -> a context around that stage's work: bench/ times the stages through it."""
 
@@ -68,22 +95,22 @@ def _untimed(stage: str) -> AbstractContextManager:
 
 
 def compile_source(text: str, file: str, options: Options = Options(), sources: Sources | None = None,
-                   export: bool = True, clock: Clock = _untimed) -> Result:
+                   export: bool = True, clock: Clock = _untimed, shared: Shared | None = None) -> Result:
     """Run the pipeline; raises CompileError with every error found. `clock` is told
     each stage as it runs (library, morphset, parse, resolve, schedule, keys, avatar
-    load, bind, export)."""
+    load, bind, export); `shared` keeps the library and avatar for the next compile."""
     sources = sources if sources is not None else Sources()
     sources.add(file, text)
+    shared = shared if shared is not None else Shared()
     try:
         with clock("library"):
-            library = load_library(list(options.lexicons), list(options.rules))
+            library = shared.get(("library", options.lexicons, options.rules, options.combine),
+                                 lambda: _load_library(options))
     except CompileError as exc:   # quote the user's lexicon/rules lines under their errors, as they were read
         for path in (*options.lexicons, *options.rules):
             if any(d.span and d.span.file == str(path) for d in exc.diagnostics) and text_read(path) is not None:
                 sources.add(str(path), text_read(path))
         raise
-    if options.combine is not None:
-        set_combine(library, read_text(options.combine, "combination file", MAX_PROFILE_BYTES), str(options.combine))
     for name, body in library.sources.items():
         sources.add(name, body)
     with clock("morphset"):
@@ -117,7 +144,7 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
     glb = None
     if export:
         with clock("avatar load"):
-            avatar = load_avatar(options.avatar)
+            avatar = shared.get(("avatar", options.avatar), lambda: load_avatar(options.avatar))
         curves = timeline.curves
 
         def uses(morph: str) -> list[str]:     # asked only for a morph the avatar lacks
@@ -156,6 +183,6 @@ def _sampling_within_budget(timeline: Timeline, fps: float) -> None:
 
 
 def compile_file(path: Path, options: Options = Options(), sources: Sources | None = None,
-                 export: bool = True, clock: Clock = _untimed) -> Result:
+                 export: bool = True, clock: Clock = _untimed, shared: Shared | None = None) -> Result:
     """compile_source on a user's file, read once (E301, E302, E008 when it cannot be)."""
-    return compile_source(read_text(path), str(path), options, sources, export, clock)
+    return compile_source(read_text(path), str(path), options, sources, export, clock, shared)

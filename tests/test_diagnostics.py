@@ -64,6 +64,8 @@ CASES = {
     "E302": (b"hot()\n\xff\n", {}, [], "check", "2:1"),
     "E303": ("hot()\n", {}, ["-o", "{src}"], "compile", None),
     "E304": ("hot()\n", {"blocker": "x"}, ["-o", "blocker/out.glb"], "compile", None),
+    "E308": ("hot()\n", {}, ["{src}", "-o", "./"], "compile", None),
+    "E309": ("hot()\n", {}, ["{src}"], "compile", None),
     "E310": ("hot()\n", {}, ["--profile", "no-such-profile"], "compile", None),
     "E311": ("hot()\n", {}, ["--profile-file", "missing.toml"], "compile", None),
     "E312": ("hot()\n", {"p.toml": "[[[\n"}, ["--profile-file", "p.toml"], "compile", None),
@@ -109,7 +111,7 @@ def test_each_code(tmp_path, monkeypatch, code):
     assert found, f"no {code} in:\n{stderr}"
     assert "Traceback" not in stderr
     if code.startswith("E"):
-        assert status == {"E303": 2, "E304": 3}.get(code, 1), stderr
+        assert status == {"E303": 2, "E304": 3, "E308": 2, "E309": 2}.get(code, 1), stderr
         assert not (tmp_path / "u.glb").exists()
     else:
         assert status == 0, stderr

@@ -117,6 +117,7 @@ def _address_space_left() -> int | None:
 
 _READ: dict[tuple[int, int], str] = {}   # every user file this run read: (device, inode) -> its name
 _TEXTS: dict[str, str] = {}               # the text files among them, by the name they were given
+_PATHS: dict[tuple[int, int], str] = {}   # the same files by their path from the working folder (depfiles)
 
 
 def inputs_read() -> dict[tuple[int, int], str]:
@@ -124,9 +125,29 @@ def inputs_read() -> dict[tuple[int, int], str]:
     return dict(_READ)
 
 
+def files_read() -> list[str]:
+    """The paths of the files read since the last `forget_reads`, in the order first read,
+    each once: what a Make depfile lists."""
+    return list(dict.fromkeys(_PATHS.values()))
+
+
+def note_reads(paths: dict[tuple[int, int], tuple[str, str]]) -> None:
+    """Files read once for several compiles (a shared library or avatar), recorded as read
+    by this one too: (device, inode) -> (name, path)."""
+    for key, (name, path) in paths.items():
+        _READ[key] = name
+        _PATHS[key] = path
+
+
+def reads_since(before: dict[tuple[int, int], str]) -> dict[tuple[int, int], tuple[str, str]]:
+    """What was read after `before` (an `inputs_read()`), for `note_reads`."""
+    return {key: (name, _PATHS.get(key, name)) for key, name in _READ.items() if key not in before}
+
+
 def forget_reads() -> None:
     _READ.clear()
     _TEXTS.clear()
+    _PATHS.clear()
 
 
 def text_read(path) -> str | None:
@@ -134,10 +155,11 @@ def text_read(path) -> str | None:
     return _TEXTS.get(str(path))
 
 
-def read_input(path, limit: int, what: str = "", dir_fd: int | None = None) -> bytes:
+def read_input(path, limit: int, what: str = "", dir_fd: int | None = None, where: str | None = None) -> bytes:
     """A user's file, opened once: without blocking (a FIFO is refused, not waited
     for), checked as a regular file of at most `limit` bytes on the descriptor
-    that is then read. E301 unreadable or not a file, E008 too large."""
+    that is then read. E301 unreadable or not a file, E008 too large. `where`: its path
+    from the working folder, when it is opened inside the folder `dir_fd`."""
     label = f"{what} {path}" if what else str(path)
     flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0) | (os.O_NOFOLLOW if dir_fd is not None else 0)
     try:
@@ -156,6 +178,7 @@ def read_input(path, limit: int, what: str = "", dir_fd: int | None = None) -> b
         if info.st_size > limit:
             raise _too_large(label, path, limit)
         _READ[(info.st_dev, info.st_ino)] = str(path)
+        _PATHS.setdefault((info.st_dev, info.st_ino), where or str(path))
         os.set_blocking(fd, True)
         chunks, size = [], 0
         while True:

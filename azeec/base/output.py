@@ -27,13 +27,18 @@ _ABORTED = False
 _SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 
 
+def names_folder(given: str) -> bool:
+    """Whether an output option names a folder: one that exists, or any path ending in /."""
+    return given.endswith(("/", os.sep)) or Path(given).is_dir()
+
+
 def output_path(given: str | None, source: Path, suffix: str) -> Path:
     """`-o FILE`: FILE. `-o DIR` (an existing folder, or ending in /): DIR/<source stem><suffix>.
     No -o: the source's name with the suffix."""
     stem = source.stem or "out"          # `azeec compile /` fails later, on reading
     if given is None:
         return source.parent / (stem + suffix) if source.name else Path(stem + suffix)
-    if given.endswith(("/", os.sep)) or Path(given).is_dir():
+    if names_folder(given):
         return Path(given) / (stem + suffix)
     return Path(given)
 

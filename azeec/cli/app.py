@@ -14,12 +14,13 @@ import signal
 import sys
 
 from azeec.base.diagnostics import codes as diag
-from azeec.base.diagnostics.render import shown
 from azeec.base.limits import run_deep
 from azeec.base.output import cleanup
 from azeec.cli import report
-from azeec.cli.commands import COMMANDS, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, EXIT_OUTPUT, EXIT_USAGE, cmd_view
-from azeec.cli.parser import build_parser, json_requested
+from azeec.cli import batch
+from azeec.cli.commands import COMMANDS, cmd_view
+from azeec.cli.report import EXIT_OK, EXIT_OUTPUT, EXIT_USAGE
+from azeec.cli.parser import build_parser, json_requested, parse
 
 
 def run() -> None:
@@ -52,6 +53,7 @@ def _end_cleanly_on_signals() -> None:
     (unless a command handles them itself); SIGINT goes on as KeyboardInterrupt."""
     def end(signum, frame):
         cleanup()
+        batch.stop_workers()
         if signum == signal.SIGINT:   # then as Python would: commands that run on (view) stop on it
             raise KeyboardInterrupt
         try:
@@ -91,7 +93,7 @@ def _stdout_failed(exc: OSError) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     report.use("json" if json_requested(sys.argv[1:] if argv is None else argv) else "text")
-    args = parser.parse_args(argv)
+    args = parse(parser, argv)
     if args.command is None:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
@@ -100,12 +102,6 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "view":   # it serves until Ctrl-C, which only the main thread receives
             return cmd_view(args)
         return run_deep(COMMANDS[args.command], args)
-    except RecursionError:   # a safety net: parse's nesting limit (E007) should come first
-        return report.fail(diag.nests_too_deeply(), EXIT_INPUT)
-    except (MemoryError, ImportError) as exc:
-        if isinstance(exc, ImportError) and not _out_of_memory(exc):
-            return _internal(exc)
-        return report.fail(diag.out_of_memory(), EXIT_INPUT)
     except KeyboardInterrupt:
         print("azeec: interrupted", file=sys.stderr)
         return 130
@@ -113,20 +109,9 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.close()
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+    except (RecursionError, MemoryError, ImportError) as exc:
+        return report.unexpected(exc)
     except OSError as exc:    # writing the standard output failed (a full disk, /dev/full)
         return _stdout_failed(exc)
     except Exception as exc:  # a bug: say so plainly, never dump a traceback on a user
-        return _internal(exc)
-
-
-def _internal(exc: Exception) -> int:
-    if os.environ.get("AZEEC_DEBUG"):
-        raise exc
-    return report.fail(diag.internal(kind=type(exc).__name__, text=shown(str(exc)),
-                                     notes=("this is a bug in azeec; set AZEEC_DEBUG=1 for details",)), EXIT_INTERNAL)
-
-
-def _out_of_memory(exc: ImportError) -> bool:
-    """numpy's libraries could not be mapped: the address space ran out (ulimit -v)."""
-    text = f"{exc} {exc.__cause__ or ''} {exc.__context__ or ''}".lower()
-    return "map" in text or "memory" in text
+        return report.unexpected(exc)

@@ -9,20 +9,20 @@ from __future__ import annotations
 
 import gc
 import sys
+from functools import partial
 from pathlib import Path
 
 from azeec.base.diagnostics import CompileError, Sources
 from azeec.base.diagnostics import codes as diag
 from azeec.base.diagnostics.render import shown
-from azeec.base.limits import forget_reads, inputs_read, read_text
+from azeec.base.limits import files_read, forget_reads, inputs_read, read_text
 from azeec.base.output import folder_problem, output_path, refusal, same_file, write_all_atomic, write_atomic
-from azeec.cli import report
-from azeec.cli.report import fail, say
-from azeec.compiler import Options, compile_file
+from azeec.cli import batch, depfile, report
+from azeec.cli.outputs import Plan, common_inputs, plans, refused
+from azeec.cli.report import EXIT_INPUT, EXIT_OK, EXIT_OUTPUT, EXIT_USAGE, fail, say
+from azeec.compiler import Options, Shared, compile_file
 from azeec.data.library import load_library
 from azeec.data.morphset import load_morphset
-
-EXIT_OK, EXIT_INPUT, EXIT_USAGE, EXIT_OUTPUT, EXIT_INTERNAL = 0, 1, 2, 3, 70
 
 
 def _options(args, **extra):
@@ -46,15 +46,15 @@ def _folder_missing(*targets: Path | None) -> bool:
 
 
 def cmd_compile(args) -> int:
-    output = output_path(args.output, args.input, ".glb")
-    score = output_path(args.emit_score, args.input, ".score.json") if args.emit_score else None
-    sources = Sources()
-    inputs = [args.input, *args.lexicon, *args.rules, *(p for p in (args.avatar, args.combine, args.profile_file) if p)]
-    targets = [output, *([score] if score is not None else [])]
+    found = plans(args)
+    if isinstance(found, int):
+        return found
+    common = common_inputs(args)
+    depfile = Path(args.depfile) if args.depfile else None
     forget_reads()
-    if why := refusal(targets, inputs):
-        return fail(diag.refused(why=shown(why)), EXIT_USAGE)
-    if _folder_missing(output, score):
+    if status := refused(found, common, depfile):
+        return status
+    if _folder_missing(*(t for plan in found for t in plan.targets), *([depfile] if len(found) > 1 else [])):
         return EXIT_OUTPUT
     if args.sample and args.interpolation == "cubic":
         return fail(diag.sample_with_cubic(), EXIT_USAGE)
@@ -62,14 +62,34 @@ def cmd_compile(args) -> int:
                        animation_name=args.name, link_gap=args.link_gap, combine=args.combine, blinks=args.blinks,
                        profile=args.profile,
                        profile_file=args.profile_file)
+    work = partial(_compile_one, args, options, Shared(), found, common, len(found) == 1)
+    if len(found) == 1:
+        return work(0, found[0].input)[0]
+    start = batch.clock()
+    results = batch.run(work, [plan.input for plan in found], args.jobs, batch.shows_progress(args.progress,
+                                                                                               len(found)))
+    status = report.worst(r.status for r in results)
+    if depfile is not None and status == EXIT_OK:
+        status = _write_depfile(depfile, [(found[r.index].made, list(r.read)) for r in results])
+    if not args.quiet:
+        say(batch.summary("compiled", results, batch.clock() - start))
+    return status
+
+
+def _compile_one(args, options: Options, shared: Shared, found: list[Plan], common: list[Path], single: bool,
+                 index: int, path: Path) -> tuple[int, list[str]]:
+    """One input compiled and its outputs written: (exit status, the files its compile read)."""
+    plan = found[index]
+    output, score = plan.output, plan.score
+    sources = Sources()
     try:
-        result = compile_file(args.input, options, sources)
+        result = compile_file(path, options, sources, shared=shared)
     except CompileError as exc:
         report.report(exc.diagnostics, sources)
-        return EXIT_INPUT
+        return EXIT_INPUT, []
     report.report(result.diagnostics, sources, args.quiet)
-    if why := refusal(targets, inputs, inputs_read()):   # every file the compile read (a .gltf's buffers)
-        return fail(diag.refused(why=shown(why)), EXIT_USAGE)
+    if why := refusal(plan.targets, [path, *common], inputs_read()):   # every file the compile read (a .gltf's buffers)
+        return fail(diag.refused(why=shown(why)), EXIT_USAGE), []
     data = result.glb
     if output.suffix.lower() == ".gltf":
         from azeec.gltf.export import embedded_gltf   # lazy: only a .gltf output needs it
@@ -78,15 +98,40 @@ def cmd_compile(args) -> int:
     if score is not None:
         from azeec.pipeline.trace import score_json   # lazy: only --emit-score needs it
         outputs.append((score, score_json(result).encode("utf-8", "replace")))   # names may not be UTF-8
+    read = files_read()
+    if plan.depfile is not None:
+        if status := _unwritable(plan.depfile, [*map(str, plan.made), *read]):
+            return status, []
+        outputs.append((plan.depfile, depfile.rules([([str(t) for t in plan.made], read)]).encode("utf-8", "replace")))
     try:
         write_all_atomic(outputs)
     except OSError as exc:
-        return fail(diag.cannot_write(path=shown(str(exc.filename or output)), why=exc.strerror or exc), EXIT_OUTPUT)
-    if not args.quiet:
+        return fail(diag.cannot_write(path=shown(str(exc.filename or output)), why=exc.strerror or exc),
+                    EXIT_OUTPUT), []
+    if single and not args.quiet:
         keys = result.keyframes
         also = f"; the score in {score}" if score is not None else ""
         say(f"azeec: wrote {output}: {result.score.duration:.2f} s, {keys.count:,} {keys.interpolation} keys "
              f"for {len(keys.morphs)} morphs, {len(data):,} bytes{also}")
+    return EXIT_OK, read
+
+
+def _unwritable(target: Path, names: list[str]) -> int | None:
+    if bad := depfile.unwritable(names):
+        return fail(diag.cannot_write(path=shown(str(target)), why=f"Make cannot name the file {shown(bad)}"),
+                    EXIT_OUTPUT)
+    return None
+
+
+def _write_depfile(target: Path, entries: list[tuple[list[Path], list[str]]]) -> int:
+    """--depfile FILE of a batch: one rule per input, written once every input compiled."""
+    entries = [([str(t) for t in made], read) for made, read in entries]
+    if status := _unwritable(target, [name for made, read in entries for name in (*made, *read)]):
+        return status
+    try:
+        write_atomic(target, depfile.rules(entries).encode("utf-8", "replace"))
+    except OSError as exc:
+        return fail(diag.cannot_write(path=shown(str(exc.filename or target)), why=exc.strerror or exc), EXIT_OUTPUT)
     return EXIT_OK
 
 
@@ -120,17 +165,25 @@ def cmd_plot(args) -> int:
 
 
 def cmd_check(args) -> int:
-    status = EXIT_OK
-    for path in args.inputs:
-        sources = Sources()
-        try:
-            result = compile_file(path, _scheduled(args), sources, export=False)
-        except CompileError as exc:
-            report.report(exc.diagnostics, sources)
-            status = EXIT_INPUT
-            continue
-        report.report(result.diagnostics, sources, args.quiet)
-    return status
+    work = partial(_check_one, args, _scheduled(args), Shared())
+    if len(args.inputs) == 1:
+        return work(0, args.inputs[0])[0]
+    start = batch.clock()
+    results = batch.run(work, args.inputs, args.jobs, batch.shows_progress(args.progress, len(args.inputs)))
+    if not args.quiet:
+        say(batch.summary("checked", results, batch.clock() - start))
+    return report.worst(r.status for r in results)
+
+
+def _check_one(args, options: Options, shared: Shared, index: int, path: Path) -> tuple[int, list[str]]:
+    sources = Sources()
+    try:
+        result = compile_file(path, options, sources, export=False, shared=shared)
+    except CompileError as exc:
+        report.report(exc.diagnostics, sources)
+        return EXIT_INPUT, []
+    report.report(result.diagnostics, sources, args.quiet)
+    return EXIT_OK, []
 
 
 def cmd_rules(args) -> int:

@@ -13,7 +13,7 @@ from azeec.base.limits import MAX_SAMPLE_FPS
 from azeec.cli import report
 
 EPILOG = ("Exit codes: 0 ok (warnings allowed), 1 errors in the input, 2 usage, 3 output not written,\n"
-          "  70 internal error (a bug in azeec)\n"
+          "  70 internal error (a bug in azeec); of several inputs, the worst: 70, 3, 2, 1, 0\n"
           "`azeec COMMAND --help` lists a command's options; docs/diagnostics.md every diagnostic.")
 
 
@@ -25,6 +25,18 @@ class Parser(argparse.ArgumentParser):
             print(as_json(diag.usage(message=message)), file=sys.stderr)
             self.exit(2)
         super().error(message)
+
+
+def parse(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """parse_args, except that the inputs of `compile` and `check` may come after options too
+    (`azeec compile a.azee -d out b.azee`): argparse takes one run of them only."""
+    args, extra = parser.parse_known_args(argv)
+    inputs = getattr(args, "input", None) if args.command == "compile" else getattr(args, "inputs", None)
+    if extra and isinstance(inputs, list) and not any(a.startswith("-") for a in extra):
+        inputs.extend(Path(a) for a in extra)
+    elif extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    return args
 
 
 def json_requested(argv: list[str]) -> bool:
@@ -60,6 +72,19 @@ def _non_negative(text: str) -> float:
     value = _number(text)
     if not value >= 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"expected a number of seconds, 0 or more, got {text!r}")
+    return value
+
+
+def _jobs(text: str) -> int:
+    """-j N: N worker processes; 0 or auto: one per core this process may run on."""
+    if text == "auto":
+        return 0
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of processes, or auto, got {text!r}") from None
+    if not 0 <= value <= 1024:
+        raise argparse.ArgumentTypeError(f"expected a number of processes from 0 to 1024, or auto, got {text!r}")
     return value
 
 
@@ -104,6 +129,15 @@ def build_parser() -> argparse.ArgumentParser:
                        "arkit, vrm (default: detected for each mesh)")
         p.add_argument("--profile-file", type=Path, metavar="TOML", help="your own morph profile (docs/avatars.md)")
 
+    def batch_options(p, verb):
+        p.add_argument("-j", "--jobs", type=_jobs, default=1, metavar="N",
+                       help=f"{verb} N files at once, each in a worker process (default 1: one after the other, in "
+                       "this process); 0 or auto: one per core. Diagnostics come out file by file, in the order "
+                       "the inputs were given")
+        p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                       help="a progress bar on the standard error while several files are "
+                       f"{'compiled' if verb == 'compile' else 'checked'} (default: when it is a terminal)")
+
     def command(name, **kw):
         p = sub.add_parser(name, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter, **kw)
         p.add_argument("--diagnostics", choices=FORMATS, default="text",
@@ -111,10 +145,15 @@ def build_parser() -> argparse.ArgumentParser:
                        "standard error (docs/diagnostics.md)")
         return p
 
-    p = command("compile", help="compile an .azee file to a .glb animation")
-    p.add_argument("input", type=Path)
-    p.add_argument("-o", "--output", metavar="OUT", help="output .glb, or .gltf for one JSON file with the buffer "
-                   "embedded; a folder (existing, or ending in /) gets <input name>.glb (default: beside the input)")
+    p = command("compile", help="compile .azee files to .glb animations")
+    p.add_argument("input", type=Path, nargs="+", help="one or more .azee files; each is compiled on its own, and "
+                   "one file's errors do not stop the others")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("-o", "--output", metavar="OUT", help="output .glb, or .gltf for one JSON file with the "
+                       "buffer embedded; a folder (existing, or ending in /) gets <input name>.glb (default: beside "
+                       "the input). With several inputs only a folder")
+    where.add_argument("-d", "--output-dir", type=Path, metavar="DIR", help="write each output into the existing "
+                       "folder DIR: <input name>.glb (the same as -o DIR/)")
     p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
                    help="linear (default): LINEAR keys placed where the curves need them, within 5e-4 of the "
                    "scheduled weights, which every glTF importer plays as written; cubic: CUBICSPLINE keys, "
@@ -128,7 +167,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--name", type=_text, default="utterance", help="animation name in the file (default: utterance)")
     p.add_argument("--emit-score", metavar="JSON",
                    help="also write the timed blocks and every morph's keys, traced to their rules (a folder gets "
-                   "<input name>.score.json)")
+                   "<input name>.score.json; with several inputs only a folder)")
+    deps = p.add_mutually_exclusive_group()
+    deps.add_argument("--depfile", metavar="FILE", help="also write a Make rule: the outputs depend on every file "
+                      "the compile read (the input, --rules, --lexicon, --combine, --avatar and its buffers, "
+                      "--profile-file); with several inputs, one rule per input in FILE")
+    deps.add_argument("-MD", dest="md", action="store_true", help="also write that rule beside each output, "
+                      "as OUT.d (out/x.glb: out/x.d), as gcc -MD does")
+    batch_options(p, "compile")
     schedule_options(p)
     source_options(p)
 
@@ -141,6 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("check", help="report diagnostics only")
     p.add_argument("inputs", type=Path, nargs="+")
+    batch_options(p, "check")
     schedule_options(p)
     source_options(p)
 

@@ -220,7 +220,8 @@ def read_uri(uri: str, folder: int | None, source: str, what: str, budget: int) 
                 os.close(here)
             here = step
         try:
-            payload = limits.read_input(name, budget, what, dir_fd=here)
+            payload = limits.read_input(name, budget, what, dir_fd=here,
+                                        where=os.path.join(os.path.dirname(source), path))
         except CompileError as exc:
             d = exc.diagnostics[0]
             raise CompileError(diag.avatar_part_too_large(source=source, message=d.message,

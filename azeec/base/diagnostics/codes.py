@@ -264,6 +264,17 @@ port_taken = Message(E306, "cannot serve on 127.0.0.1:{port}: {why}", verbatim=T
 E307 = Code("E307", ERROR, "the standard output cannot be written")
 stdout_failed = Message(E307, "cannot write the standard output: {why}", verbatim=True)
 
+E308 = Code("E308", ERROR, "two inputs would write one output")
+outputs_collide = Message(E308, "{input} would write {output}, which {first} writes too",
+                          hint="compile them into different folders, or rename one")
+input_twice = Message(E308, "{input} is given twice (inputs {first} and {second})", hint="give each input once")
+same_input = Message(E308, "{input} is the same file as {earlier} (inputs {first} and {second})",
+                     hint="give each input once")
+
+E309 = Code("E309", ERROR, "several inputs need an output folder")
+one_file_for_many = Message(E309, "{option} {output} names one file, but {count} inputs are given",
+                            hint="give a folder: {option} DIR/")
+
 E310 = Code("E310", ERROR, "unknown profile")
 unknown_profile = Message(E310, "unknown profile {name!r}")
 
