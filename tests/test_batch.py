@@ -271,8 +271,8 @@ def test_sigterm_during_a_j2_batch_leaves_no_temporary_file(tmp_path):
     child = subprocess.Popen([sys.executable, "-m", "azeec", "compile", *files, "-d", str(out), "-j", "2",
                               "--sample", "240"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
-    while not any(out.iterdir()) and time.monotonic() < deadline:   # the workers are writing
-        time.sleep(0.01)
+    while not list(out.glob("*.glb")) and time.monotonic() < deadline:   # the workers are writing
+        time.sleep(0.005)
     child.send_signal(signal.SIGTERM)
     _, err = child.communicate(timeout=60)
     assert child.returncode == 128 + signal.SIGTERM, err

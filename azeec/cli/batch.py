@@ -70,10 +70,11 @@ def one(work, index: int, path: Path) -> Done:
 _work = None   # in a worker: the function each job runs
 
 
-def _start_worker(work, diagnostics: str) -> None:
+def _start_worker(work, diagnostics: str, parent: int) -> None:
     """A worker: the job function, the diagnostics format, the collector off (as azeec.cli.run
     has it; the BLAS settings came with the environment), and signals that end it quietly,
-    after removing what it staged."""
+    after removing what it staged. On Linux it is also told when azeec is killed outright
+    (SIGKILL, which no handler sees): it must not write on alone."""
     global _work
     _work = work
     report.use(diagnostics)
@@ -85,6 +86,14 @@ def _start_worker(work, diagnostics: str) -> None:
         os._exit(128 + signum)
     for sig in _SIGNALS:
         signal.signal(sig, end)
+    if sys.platform.startswith("linux"):
+        import ctypes
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:   # azeec ended before the line above
+        end(signal.SIGTERM, None)
 
 
 def _in_worker(index: int, path: Path) -> Done:
@@ -175,7 +184,8 @@ def run(work, paths: list[Path], jobs: int, progress: bool) -> list[Done]:
 def _in_pool(work, paths: list[Path], workers: int, finished) -> None:
     context = multiprocessing.get_context("fork")
     with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker,
-                                                initargs=(work, "json" if report.as_json_lines() else "text")) as pool:
+                                                initargs=(work, "json" if report.as_json_lines() else "text",
+                                                          os.getpid())) as pool:
         futures = {pool.submit(_in_worker, index, path): index for index, path in enumerate(paths)}
         seen: set[int] = set()
         for future in concurrent.futures.as_completed(futures):

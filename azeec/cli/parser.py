@@ -13,8 +13,9 @@ from azeec.base.limits import MAX_SAMPLE_FPS
 from azeec.cli import report
 
 EPILOG = ("Exit codes: 0 ok (warnings allowed), 1 errors in the input, 2 usage, 3 output not written,\n"
-          "  70 internal error (a bug in azeec); of several inputs, the worst: 70, 3, 2, 1, 0\n"
+          "  70 internal error (a bug in azeec)\n"
           "`azeec COMMAND --help` lists a command's options; docs/diagnostics.md every diagnostic.")
+BATCH_EPILOG = EPILOG.replace("(a bug in azeec)\n", "(a bug in azeec); of several inputs, the worst: 70, 3, 2, 1, 0\n")
 
 
 class Parser(argparse.ArgumentParser):
@@ -139,7 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
                        f"{'compiled' if verb == 'compile' else 'checked'} (default: when it is a terminal)")
 
     def command(name, **kw):
-        p = sub.add_parser(name, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter, **kw)
+        epilog = BATCH_EPILOG if name in ("compile", "check") else EPILOG
+        p = sub.add_parser(name, epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter, **kw)
         p.add_argument("--diagnostics", choices=FORMATS, default="text",
                        help="text (default): as a compiler prints them; json: one JSON object per line on the "
                        "standard error (docs/diagnostics.md)")
