@@ -261,26 +261,32 @@ def test_md_writes_a_depfile_beside_each_output_and_depfile_one_for_a_batch(tmp_
     assert done.returncode == 1 and not (tmp_path / "all.d").exists()    # only when every input compiled
 
 
-def test_sigterm_during_a_j2_batch_leaves_no_temporary_file(tmp_path):
-    inputs = corpus(tmp_path / "src", ["multi-iraq-war"] * 1)
+@pytest.mark.parametrize("how", ["SIGTERM to azeec", "Ctrl-C to its process group"])
+def test_a_signal_during_a_j2_batch_leaves_no_temporary_file(tmp_path, how):
+    inputs = corpus(tmp_path / "src", ["multi-iraq-war"])
     for i in range(40):
         shutil.copy(inputs[0], tmp_path / "src" / f"u{i}.azee")
     out = tmp_path / "out"
     out.mkdir()
     files = sorted(str(p) for p in (tmp_path / "src").glob("u*.azee"))
     child = subprocess.Popen([sys.executable, "-m", "azeec", "compile", *files, "-d", str(out), "-j", "2",
-                              "--sample", "240"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                              "--sample", "240"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     deadline = time.monotonic() + 60
     while not list(out.glob("*.glb")) and time.monotonic() < deadline:   # the workers are writing
         time.sleep(0.005)
-    child.send_signal(signal.SIGTERM)
+    if how.startswith("SIGTERM"):
+        child.send_signal(signal.SIGTERM)
+    else:                                        # a terminal sends it to azeec and its workers at once
+        os.killpg(child.pid, signal.SIGINT)
     _, err = child.communicate(timeout=60)
-    assert child.returncode == 128 + signal.SIGTERM, err
-    assert b"stopped by SIGTERM" in err
+    if how.startswith("SIGTERM"):
+        assert child.returncode == 128 + signal.SIGTERM and err.endswith(b"azeec: stopped by SIGTERM\n"), err
+    else:
+        assert child.returncode == 130 and err == b"azeec: interrupted\n", err     # no "worker lost"
     left = sorted(p.name for p in out.iterdir())
     assert left and not [n for n in left if n.startswith(".azeec-")], left
     assert len(left) < len(files)                                  # it was stopped part-way
     for name in left:
         assert (out / name).stat().st_size > 100_000               # each written whole
     time.sleep(0.3)
-    assert not [n for n in os.listdir(out) if n.startswith(".azeec-")]   # no worker wrote after azeec ended
+    assert sorted(os.listdir(out)) == left                         # no worker wrote after azeec ended

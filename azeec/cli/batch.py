@@ -31,6 +31,7 @@ from azeec.cli.report import EXIT_INTERNAL
 
 _SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 _STOP_WAIT_S = 5.0   # how long a worker may take to remove what it staged, once told to stop
+_GRACE_S = 0.5       # a worker gone: how long azeec's own signal handler may take to run first
 
 
 @dataclass(frozen=True)
@@ -192,6 +193,7 @@ def _in_pool(work, paths: list[Path], workers: int, finished) -> None:
             try:
                 result = future.result()
             except concurrent.futures.process.BrokenProcessPool:   # a worker was killed (OOM, a signal)
+                time.sleep(_GRACE_S)   # Ctrl-C reached azeec too: its handler ends the run, nothing was lost
                 break
             seen.add(result.index)
             finished(result)
