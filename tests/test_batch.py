@@ -233,8 +233,7 @@ def test_a_depfile_lists_every_file_the_compile_read(tmp_path):
     assert head == "out.glb out.json:"
     escaped = {name: name.replace(" ", "\\ ").replace("$", "$$") for name in kinds}
     assert prerequisites == [escaped[n] for n in kinds]     # the input first, then in the order read
-    assert phony.split("\n\n") == [f"{escaped[n]}:" for n in list(kinds)[1:]] or \
-        phony.strip().split("\n\n") == [f"{escaped[n]}:" for n in list(kinds)[1:]]
+    assert phony.strip().split("\n\n") == [f"{escaped[n]}:" for n in list(kinds)[1:]]   # each but the input
     assert len(prerequisites) == 8
     bad = run_cli("compile", "nope.azee", "--depfile", "nope.d", cwd=tmp_path)   # written only on success
     assert bad.returncode == 1 and not (tmp_path / "nope.d").exists()
@@ -270,7 +269,8 @@ def test_a_signal_during_a_j2_batch_leaves_no_temporary_file(tmp_path, how):
     out.mkdir()
     files = sorted(str(p) for p in (tmp_path / "src").glob("u*.azee"))
     child = subprocess.Popen([sys.executable, "-m", "azeec", "compile", *files, "-d", str(out), "-j", "2",
-                              "--sample", "240"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+                              "--sample", "240"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             start_new_session=True)
     deadline = time.monotonic() + 60
     while not list(out.glob("*.glb")) and time.monotonic() < deadline:   # the workers are writing
         time.sleep(0.005)
@@ -290,3 +290,12 @@ def test_a_signal_during_a_j2_batch_leaves_no_temporary_file(tmp_path, how):
         assert (out / name).stat().st_size > 100_000               # each written whole
     time.sleep(0.3)
     assert sorted(os.listdir(out)) == left                         # no worker wrote after azeec ended
+
+
+def test_a_depfile_names_a_file_with_the_bytes_of_its_name(tmp_path):
+    name = b"caf\xe9 #1.azee"                                    # Latin-1, not UTF-8: as the file system has it
+    (tmp_path / os.fsdecode(name)).write_text("with-worry(hot())\n")
+    done = subprocess.run([sys.executable, "-m", "azeec", "compile", name, "-MD"], cwd=tmp_path, capture_output=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / os.fsdecode(b"caf\xe9 #1.d")).read_bytes() == b"caf\xe9\\ \\#1.glb: \\\n  caf\xe9\\ \\#1.azee\n"

@@ -4,6 +4,8 @@ its outputs whole or not at all, returning the exit status.
 Output paths follow one rule in every command: `-o FILE` writes FILE; `-o DIR` (an existing
 folder, or any path ending in /) writes DIR/<input stem> with the command's suffix; without
 -o the input's name with that suffix. A folder that does not exist is E304, never created.
+`compile` and `check` take several inputs (cli/outputs.py names their outputs, cli/batch.py
+runs them).
 """
 from __future__ import annotations
 
@@ -50,11 +52,11 @@ def cmd_compile(args) -> int:
     if isinstance(found, int):
         return found
     common = common_inputs(args)
-    depfile = Path(args.depfile) if args.depfile else None
+    rules_file = Path(args.depfile) if args.depfile else None    # --depfile: of the whole batch, or of one input
     forget_reads()
-    if status := refused(found, common, depfile):
+    if status := refused(found, common, rules_file):
         return status
-    if _folder_missing(*(t for plan in found for t in plan.targets), *([depfile] if len(found) > 1 else [])):
+    if _folder_missing(*(t for plan in found for t in plan.targets), *([rules_file] if len(found) > 1 else [])):
         return EXIT_OUTPUT
     if args.sample and args.interpolation == "cubic":
         return fail(diag.sample_with_cubic(), EXIT_USAGE)
@@ -69,8 +71,8 @@ def cmd_compile(args) -> int:
     results = batch.run(work, [plan.input for plan in found], args.jobs, batch.shows_progress(args.progress,
                                                                                                len(found)))
     status = report.worst(r.status for r in results)
-    if depfile is not None and status == EXIT_OK:
-        status = _write_depfile(depfile, [(found[r.index].made, list(r.read)) for r in results])
+    if rules_file is not None and status == EXIT_OK:
+        status = _write_depfile(rules_file, [(found[r.index].made, list(r.read)) for r in results])
     if not args.quiet:
         say(batch.summary("compiled", results, batch.clock() - start))
     return status
@@ -102,7 +104,8 @@ def _compile_one(args, options: Options, shared: Shared, found: list[Plan], comm
     if plan.depfile is not None:
         if status := _unwritable(plan.depfile, [*map(str, plan.made), *read]):
             return status, []
-        outputs.append((plan.depfile, depfile.rules([([str(t) for t in plan.made], read)]).encode("utf-8", "replace")))
+        text = depfile.rules([([str(t) for t in plan.made], read)])
+        outputs.append((plan.depfile, text.encode("utf-8", "surrogateescape")))   # names as the file system has them
     try:
         write_all_atomic(outputs)
     except OSError as exc:
@@ -129,7 +132,7 @@ def _write_depfile(target: Path, entries: list[tuple[list[Path], list[str]]]) ->
     if status := _unwritable(target, [name for made, read in entries for name in (*made, *read)]):
         return status
     try:
-        write_atomic(target, depfile.rules(entries).encode("utf-8", "replace"))
+        write_atomic(target, depfile.rules(entries).encode("utf-8", "surrogateescape"))
     except OSError as exc:
         return fail(diag.cannot_write(path=shown(str(exc.filename or target)), why=exc.strerror or exc), EXIT_OUTPUT)
     return EXIT_OK
