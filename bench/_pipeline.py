@@ -66,6 +66,13 @@ def generate(n: int, rules: list[str] | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def unknown_signs(n: int) -> str:
+    """n utterances, each a facial rule over a different sign the lexicon does not have
+    (names near real ones, so each warning carries a suggestion)."""
+    rules = ("big-threatening", "no-worries")
+    return "".join(f"{rules[i % 2]}(hotx{i}())\n" for i in range(n))
+
+
 def median(xs):
     return statistics.median(xs) if xs else None
 

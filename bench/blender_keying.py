@@ -7,7 +7,9 @@ job file, prints one JSON line of timings. Not a test module; never imported by 
     venv-bpy/bin/python bench/blender_keying.py job.json
 
 job: {"avatar": path, "output": path, "fps": 30, "method": "insert" | "foreach",
-      "times": [s, ...], "weights": {shape key name: [value per time]}, "interpolation": "LINEAR"}
+      "times": [s, ...], "weights": {shape key name: [value per time]}, "interpolation": "LINEAR",
+      "morph_normals": true | false}
+morph_normals: the exporter's export_morph_normal (its default is on).
 method insert: `key_block.value = v; key_block.keyframe_insert("value", frame=f)` per key, the
 way scripts and tutorials key shape keys; foreach: fcurves filled with keyframe_points.foreach_set
 (Blender 5.0 slotted actions: layer -> strip -> channelbag), the fastest Python route.
@@ -89,7 +91,10 @@ for obj in [o for o in scene.objects if o.type == "MESH" and o.data.shape_keys]:
             fc.update()
             keyed += len(values)
 lap("keying")
-bpy.ops.export_scene.gltf(filepath=job["output"], export_format="GLB")
+# morph normals on is the exporter's default (a normal delta per vertex per shape key: about 5x
+# the file); off writes position deltas only, as azeec's own file is closer to.
+bpy.ops.export_scene.gltf(filepath=job["output"], export_format="GLB",
+                          export_morph_normal=job.get("morph_normals", True))
 lap("export glb")
 
 with open(job["output"], "rb") as handle:

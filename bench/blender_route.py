@@ -1,13 +1,23 @@
-"""azeec against the Blender route on the same content, in one run (issue 7, item 4).
+"""azeec against the Blender route on the same content (issue 7, item 4; paired in issue 17).
 
 Blender route: a fresh bpy process (its own venv: bpy 5.0.1 needs Python 3.11 and numpy<2)
-imports the built-in avatar .glb, keys the shape keys with the per-target weights azeec's
-scheduler produced at the same key times (azeec's `--sample 30` keyframes, mapped through the
-same bindings as azeec's export), and exports a .glb (bench/blender_keying.py). Its wall clock
-includes Blender's start-up. azeec route: `azeec compile --sample 30` (same keys) and
-`azeec compile` (the default output), wall clock. Blender runs in the tests' bpy venv
-(`make bpy`: ~/.cache/azeec/venv-bpy-5.0.1, or $AZEEC_BENCH_BPY_VENV, $AZEEC_BPY_VENV), created
-if missing; if bpy cannot be installed the row says "skipped: ..." and the bench goes on.
+imports the built-in avatar .glb, keys the shape keys with the weights of azeec's own
+`--sample 30` file (same key times, same values, read back from that file), and exports a
+.glb (bench/blender_keying.py). Its wall clock includes Blender's start-up, as azeec's
+includes Python's. Blender routes, each exported with the exporter's default morph normals
+(a normal delta per vertex and shape key, about 5x the file) and with them off (position
+deltas only, closer to what azeec writes):
+
+  insert   `keyframe_insert` per key, as scripts and tutorials key shape keys;
+  foreach  fcurves filled with `keyframe_points.foreach_set`, the fastest Python route.
+
+Paired: each round runs azeec (`--sample 30`, and the default) and every Blender route one
+after another, the order reversed every other round, and each Blender wall is divided by
+azeec's `--sample 30` wall of the same round; the figure is the median of those ratios. The
+target is judged on the routes with morph normals off, at one sign and at one application of
+every facial rule. Blender runs in the tests' bpy venv (`make bpy`: ~/.cache/azeec/venv-bpy-5.0.1,
+or $AZEEC_BENCH_BPY_VENV, $AZEEC_BPY_VENV), created if missing; if bpy cannot be installed the
+row says "skipped: ..." and the bench goes on.
 
     .venv/bin/python bench/blender_route.py [--runs 3] [--no-install]
 """
@@ -17,6 +27,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -24,7 +35,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _pipeline import AZEEC, BENCH, ONE_SIGN, facial_rules, fmt_s, generate, machine, median, run_json, save, wall  # noqa: E402,E501
+from _pipeline import AZEEC, BENCH, ONE_SIGN, facial_rules, fmt_s, generate, machine, median, run_json, save  # noqa: E402,E501
 
 TARGET_SPEEDUP = 10.0
 FPS = 30.0
@@ -32,6 +43,11 @@ FPS = 30.0
 VENV = Path(os.environ.get("AZEEC_BENCH_BPY_VENV") or os.environ.get("AZEEC_BPY_VENV")
             or Path.home() / ".cache" / "azeec" / "venv-bpy-5.0.1")
 REQUIREMENTS = Path(__file__).resolve().parent.parent / "tools" / "blender" / "requirements.txt"
+# (label, keying method, export_morph_normal)
+ROUTES = (("insert, morph normals on (exporter default)", "insert", True),
+          ("insert, morph normals off", "insert", False),
+          ("foreach, morph normals off", "foreach", False))
+JUDGED = tuple(label for label, _, normals in ROUTES if not normals)
 
 
 def bpy_python(install: bool = True) -> tuple[Path | None, str]:
@@ -58,36 +74,49 @@ def bpy_python(install: bool = True) -> tuple[Path | None, str]:
     return py, "installed"
 
 
-def job_for(text: str, workdir: Path, method: str) -> tuple[Path, dict]:
-    """The keys azeec's `--sample 30` compile writes, per avatar shape key, as a job file."""
-    from azeec.gltf.avatar import builtin_avatar_bytes, load_avatar
-    from azeec.compiler import Options, compile_source
-    from azeec.gltf.export import bind, weight_matrix
+def job_for(glb: Path, workdir: Path, method: str, normals: bool) -> tuple[Path, dict]:
+    """A Blender job keying what azeec's `--sample 30` file plays: its key times and, per
+    shape key (the mesh's extras.targetNames), the weights of its animation."""
+    from azeec.gltf.container import accessor_array, read_glb
 
-    result = compile_source(text, "route.azee", Options(sample_fps=FPS), export=False)
-    keyframes = result.keyframes
-    avatar = load_avatar()
-    bindings, _ = bind(avatar, keyframes)
+    doc = read_glb(glb.read_bytes(), str(glb))
+    gltf = doc.gltf
     weights: dict[str, list[float]] = {}
-    for binding in bindings:
-        matrix = weight_matrix(binding, keyframes, keyframes.values)
-        used = sorted({index for _, index, _ in binding.columns})
-        for index in used:
-            weights[binding.target.names[index]] = [float(v) for v in matrix[:, index]]
+    times: list[float] = []
+    for animation in gltf.get("animations", []):
+        for channel in animation["channels"]:
+            if channel["target"].get("path") != "weights":
+                continue
+            sampler = animation["samplers"][channel["sampler"]]
+            names = gltf["meshes"][gltf["nodes"][channel["target"]["node"]]["mesh"]]["extras"]["targetNames"]
+            t = accessor_array(gltf, doc.blob, sampler["input"])[:, 0]
+            w = accessor_array(gltf, doc.blob, sampler["output"])[:, 0].reshape(len(t), len(names))
+            times = [float(x) for x in t]
+            for index, name in enumerate(names):
+                if w[:, index].any():
+                    weights[name] = [float(v) for v in w[:, index]]
     avatar_path = workdir / "avatar.glb"
-    avatar_path.write_bytes(builtin_avatar_bytes())
-    job = dict(avatar=str(avatar_path), output=str(workdir / f"blender-{method}.glb"), fps=FPS, method=method,
-               times=[float(t) for t in keyframes.times], weights=weights, interpolation="LINEAR")
-    path = workdir / f"job-{method}.json"
+    if not avatar_path.exists():
+        from azeec.gltf.avatar import builtin_avatar_bytes
+        avatar_path.write_bytes(builtin_avatar_bytes())
+    tag = f"{method}-{'normals' if normals else 'no-normals'}"
+    job = dict(avatar=str(avatar_path), output=str(workdir / f"blender-{tag}.glb"), fps=FPS, method=method,
+               times=times, weights=weights, interpolation="LINEAR", morph_normals=normals)
+    path = workdir / f"job-{tag}.json"
     path.write_text(json.dumps(job))
-    return path, dict(keys=len(job["times"]), shape_keys=len(weights), duration_s=result.score.duration,
-                      values=len(job["times"]) * len(weights))
+    return path, dict(keys=len(times), shape_keys=len(weights), values=len(times) * len(weights))
+
+
+def _wall(args: list[str]) -> float:
+    start = time.perf_counter()
+    subprocess.run(args, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - start
 
 
 def run(runs: int = 3, install: bool = True) -> dict:
     rules = facial_rules()
     contents = {"one sign": ONE_SIGN, f"{len(rules)} facial rules": generate(len(rules), rules)}
-    data = dict(machine=machine(), runs=runs, fps=FPS, target_speedup=TARGET_SPEEDUP, rows=[])
+    data = dict(machine=machine(), runs=runs, fps=FPS, target_speedup=TARGET_SPEEDUP, judged=list(JUDGED), rows=[])
     py, status = bpy_python(install)
     data["bpy"] = status
     with tempfile.TemporaryDirectory(prefix="azeec-bench-bpy-") as tmp:
@@ -95,64 +124,76 @@ def run(runs: int = 3, install: bool = True) -> dict:
         for label, text in contents.items():
             src = work / "route.azee"
             src.write_text(text)
-            row = dict(content=label, azeec_sample30_wall_s=median(wall(
-                [str(AZEEC), "compile", str(src), "--sample", f"{FPS:g}", "-o", str(work / "a30.glb")], max(5, runs))),
-                azeec_cubic_wall_s=median(wall([str(AZEEC), "compile", str(src), "-o", str(work / "a.glb")],
-                                                max(5, runs))))
-            row["azeec_bytes"] = (work / "a30.glb").stat().st_size
+            a30 = [str(AZEEC), "compile", str(src), "--sample", f"{FPS:g}", "-o", str(work / "a30.glb"), "-q"]
+            default = [str(AZEEC), "compile", str(src), "-o", str(work / "a.glb"), "-q"]
+            _wall(a30)
+            row = dict(content=label, azeec_bytes=(work / "a30.glb").stat().st_size)
             if py is None:
                 row["blender"] = f"skipped: {status}"
+                row["azeec_sample30_wall_s"] = median([_wall(a30) for _ in range(max(5, runs))])
                 data["rows"].append(row)
                 continue
-            for method in ("insert", "foreach"):
-                job, shape = job_for(text, work, method)
-                row["content_shape"] = shape
-                walls, inner = [], []
-                for _ in range(runs):
-                    start = time.perf_counter()
-                    try:
-                        inner.append(run_json([str(py), str(BENCH / "blender_keying.py"), str(job)], timeout=900))
-                    except Exception as exc:
-                        row[f"blender_{method}"] = f"failed: {str(exc)[-300:]}"
-                        break
-                    walls.append(time.perf_counter() - start)
-                if not inner:
-                    continue
-                stages = {k: median([r["times"][k] for r in inner]) for k in inner[0]["times"]}
-                row[f"blender_{method}"] = dict(wall_s=median(walls), stages_s=stages, bytes=inner[0]["bytes"],
-                                                keys_set=inner[0]["keys_set"], channels=inner[0]["channels"],
-                                                blender=inner[0]["blender"])
-                row[f"speedup_{method}"] = median(walls) / row["azeec_sample30_wall_s"]
+            jobs = {}
+            for route, method, normals in ROUTES:
+                jobs[route], row["content_shape"] = job_for(work / "a30.glb", work, method, normals)
+            steps = {"azeec --sample 30": lambda: _wall(a30), "azeec default": lambda: _wall(default)}
+            blender_out: dict[str, dict] = {}
+
+            def blender(route):
+                start = time.perf_counter()
+                blender_out[route] = run_json([str(py), str(BENCH / "blender_keying.py"), str(jobs[route])],
+                                              timeout=900)
+                return time.perf_counter() - start
+            for route, _, _ in ROUTES:
+                steps[route] = lambda route=route: blender(route)
+            walls: dict[str, list[float]] = {k: [] for k in steps}
+            ratios: dict[str, list[float]] = {route: [] for route, _, _ in ROUTES}
+            try:
+                for r in range(runs):
+                    this = {}
+                    for name in (list(steps) if r % 2 == 0 else list(reversed(steps))):
+                        this[name] = steps[name]()
+                        walls[name].append(this[name])
+                    for route in ratios:
+                        ratios[route].append(this[route] / this["azeec --sample 30"])
+            except Exception as exc:
+                row["blender"] = f"failed: {str(exc)[-300:]}"
+                data["rows"].append(row)
+                continue
+            row["azeec_sample30_wall_s"] = median(walls["azeec --sample 30"])
+            row["azeec_default_wall_s"] = median(walls["azeec default"])
+            row["routes"] = {route: dict(wall_s=median(walls[route]), speedup=statistics.median(ratios[route]),
+                                         speedup_per_round=ratios[route], bytes=blender_out[route]["bytes"],
+                                         stages_s=blender_out[route]["times"], keys_set=blender_out[route]["keys_set"],
+                                         blender=blender_out[route]["blender"])
+                             for route in ratios}
             data["rows"].append(row)
-    speedups = [r.get("speedup_insert") for r in data["rows"] if r.get("speedup_insert")]
-    if speedups:
-        data["speedup_min"] = min(speedups)
+    judged = [r["routes"][route]["speedup"] for r in data["rows"] if "routes" in r for route in JUDGED]
+    if judged and all("routes" in r for r in data["rows"]):
+        data["speedup_min"] = min(judged)
         data["pass_"] = data["speedup_min"] >= TARGET_SPEEDUP
     return data
 
 
 def table(d: dict) -> str:
-    lines = [f"Blender route (bpy {d['bpy']}) vs azeec, same keys ({d['fps']:g} fps), wall incl. start-up, "
-             f"median of {d['runs']}"]
+    lines = [f"Blender route (bpy {d['bpy']}) vs azeec, same keys ({d['fps']:g} fps), wall incl. start-up; "
+             f"speed-up = median over {d['runs']} paired rounds of Blender / azeec --sample 30"]
     for r in d["rows"]:
-        lines.append(f"  {r['content']}: azeec --sample 30 {fmt_s(r['azeec_sample30_wall_s'])}, "
-                     f"azeec default {fmt_s(r['azeec_cubic_wall_s'])}"
-                     + (f"; {r['content_shape']['keys']} keys x {r['content_shape']['shape_keys']} shape keys"
-                        if "content_shape" in r else ""))
-        if "blender" in r:
-            lines.append(f"    blender: {r['blender']}")
+        shape = r.get("content_shape")
+        lines.append(f"  {r['content']}: azeec --sample 30 {fmt_s(r.get('azeec_sample30_wall_s'))} "
+                     f"({r['azeec_bytes']:,} B), default {fmt_s(r.get('azeec_default_wall_s'))}"
+                     + (f"; {shape['keys']} keys x {shape['shape_keys']} shape keys" if shape else ""))
+        if "routes" not in r:
+            lines.append(f"    blender: {r.get('blender')}")
             continue
-        for method in ("insert", "foreach"):
-            b = r.get(f"blender_{method}")
-            if not isinstance(b, dict):
-                lines.append(f"    blender {method}: {b}")
-                continue
+        for route, b in r["routes"].items():
             st = ", ".join(f"{k} {fmt_s(v)}" for k, v in b["stages_s"].items())
-            lines.append(f"    blender ({method:7}) {fmt_s(b['wall_s']):>9} = {r[f'speedup_{method}']:.1f}x azeec "
-                         f"[{st}] {b['bytes']:,} B")
+            rounds = " ".join(f"{x:.1f}" for x in b["speedup_per_round"])
+            lines.append(f"    {route:45} {fmt_s(b['wall_s']):>9} = {b['speedup']:5.1f}x azeec (rounds {rounds}) "
+                         f"{b['bytes']:,} B [{st}]")
     if "speedup_min" in d:
-        lines.append(f"  azeec is {d['speedup_min']:.1f}x faster than the keyframe_insert Blender route "
-                     f"(target >= {TARGET_SPEEDUP:g}x): {'PASS' if d['pass_'] else 'MISS'}")
+        lines.append(f"  azeec is {d['speedup_min']:.1f}x faster than the fastest Blender route with morph normals off "
+                     f"(target >= {TARGET_SPEEDUP:g}x at each content): {'PASS' if d['pass_'] else 'MISS'}")
     return "\n".join(lines)
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _pipeline import AZEEC, BENCH, ONE_SIGN, PY, ROOT, fmt_s, machine, median, run_json, save, verify_stages, wall  # noqa: E402
 
-TARGET_S = 0.3
+TARGET_S = 0.15
 AZEEC_MODULES = ("azeec.cli.app", "azeec.compiler", "azeec.data.library", "azeec.data.morphset", "azeec.language.parse", "azeec.pipeline.resolve",
                  "azeec.pipeline.keys", "azeec.pipeline.schedule", "azeec.gltf.avatar", "azeec.gltf.export", "azeec.base.output")
 

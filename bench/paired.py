@@ -10,7 +10,7 @@ its own `make setup`, which also writes the bytecode), with its own AZEEC_CACHE_
   size.py                         bytes, deterministic: once per side, compared for equality
 Blender's route (blender_route.py) is left out: minutes per run, and its figure is Blender's.
 
-    python bench/paired.py [--base 3e8f45a] [--base-dir DIR] [--rounds 3] [--repeat 3] [--keep]
+    python bench/paired.py [--base d8da26c] [--base-dir DIR] [--rounds 3] [--repeat 3] [--keep]
 
 Writes out/bench/paired.json. Exit 0 when every figure passes, 1 otherwise.
 """
@@ -28,7 +28,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _base import base_checkout  # noqa: E402
 
-BASE = "3e8f45a"
+BASE = "d8da26c"   # main after the house step (issue 16), where issue 17 starts
 ROOT = Path(__file__).resolve().parent.parent
 LIMIT = 1.05
 SIZES = (1000, 10000)
@@ -74,7 +74,7 @@ def size_figures(size: dict) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--base", default=BASE, help=f"base commit (default {BASE}, where the house step starts)")
+    ap.add_argument("--base", default=BASE, help=f"base commit (default {BASE}, where issue 17 starts)")
     ap.add_argument("--base-dir", type=Path, help="a checkout of the base to use instead of a temporary worktree")
     ap.add_argument("--rounds", type=int, default=3, help="runs per side, alternating (default 3)")
     ap.add_argument("--repeat", type=int, default=3, help="scaling.py --repeat: timed runs per N (default 3)")

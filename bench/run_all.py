@@ -14,8 +14,11 @@ import traceback
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import batch  # noqa: E402
 import blender_route  # noqa: E402
+import check  # noqa: E402
 import latency  # noqa: E402
+import memory  # noqa: E402
 import scaling  # noqa: E402
 import size  # noqa: E402
 from _pipeline import OUT, fmt_s, machine, save  # noqa: E402
@@ -29,7 +32,7 @@ def summary(results: dict) -> list[tuple[str, str, str, str]]:
     rows = []
     lat = results.get("latency")
     if isinstance(lat, dict) and "whole_wall_s" in lat:
-        rows.append(("one-sign `azeec compile`, wall median", fmt_s(lat["whole_wall_s"]), "<= 0.3 s",
+        rows.append(("one-sign `azeec compile`, wall median", fmt_s(lat["whole_wall_s"]), f"<= {latency.TARGET_S * 1000:g} ms",
                      verdict(lat["pass"])))
     sc = results.get("scaling")
     if isinstance(sc, dict) and "modes" in sc:
@@ -37,12 +40,30 @@ def summary(results: dict) -> list[tuple[str, str, str, str]]:
             ratio, first = m.get("ratio_10k_1k"), m.get("ratio_10k_1k_first_runs")
             rows.append((f"scaling {mode}: 10k/1k cost ratio",
                          (f"{ratio:.1f}x (1st runs {first:.1f}x)" if first else f"{ratio:.1f}x") if ratio
-                         else "did not finish", "<= 12x", verdict(m.get("pass_ratio"))))
+                         else "did not finish", f"<= {scaling.TARGET_RATIO:g}x", verdict(m.get("pass_ratio"))))
             r = m.get("rate_at_largest")
             if r:
                 rows.append((f"scaling {mode}: rule applications/s (N={r['n']})",
                              f"{r['rate_per_s']:,.0f}/s (1st run {r['first_run_rate_per_s']:,.0f})",
-                             f">= 5,000/s at N={max(sc['sizes'])}", verdict(m.get("pass_rate"))))
+                             f">= {scaling.TARGET_RATE:,.0f}/s at N={max(sc['sizes']):,}", verdict(m.get("pass_rate"))))
+    ba = results.get("batch")
+    if isinstance(ba, dict) and "files_per_s" in ba:
+        for way, rate in ba["files_per_s"].items():
+            rows.append((f"{ba['files']} one-sign files, {way}", f"{rate:.1f} files/s" if rate else "failed",
+                         f">= {batch.TARGET_FILES_PER_S:g} files/s" if way == "-j 1" else "",
+                         verdict(ba["pass_"]) if way == "-j 1" else ""))
+    me = results.get("memory")
+    if isinstance(me, dict) and "rows" in me:
+        for r in me["rows"]:
+            judged = r["n"] == max(me["sizes"])
+            rows.append((f"peak RSS, N={r['n']:,}, {r['mode']}",
+                         f"{r['maxrss_mb']:.0f} MB" if "maxrss_mb" in r else r["error"][:22],
+                         f"<= {memory.TARGET_MB:g} MB" if judged else "",
+                         verdict("maxrss_mb" in r and r["maxrss_mb"] <= memory.TARGET_MB) if judged else ""))
+    ch = results.get("check")
+    if isinstance(ch, dict) and "wall_s" in ch:
+        rows.append((f"`azeec check`, {ch['n']:,} unknown signs", fmt_s(ch["wall_s"]), f"<= {check.TARGET_S:g} s",
+                     verdict(ch["pass_"])))
     sz = results.get("size")
     if isinstance(sz, dict) and "bytes_per_s" in sz:
         rows.append(("animation bytes per s of signing, default", f"{sz['bytes_per_s']:,.0f} B/s", "<= 4,096 B/s",
@@ -51,8 +72,12 @@ def summary(results: dict) -> list[tuple[str, str, str, str]]:
     bl = results.get("blender_route")
     if isinstance(bl, dict):
         if "speedup_min" in bl:
-            rows.append(("speed-up over Blender keying + export", f"{bl['speedup_min']:.1f}x", ">= 10x",
-                         verdict(bl["pass_"])))
+            for r in bl["rows"]:
+                for route, b in r.get("routes", {}).items():
+                    judged = route in bl.get("judged", ())
+                    rows.append((f"speed-up over Blender, {r['content']}, {route}", f"{b['speedup']:.1f}x",
+                                 f">= {blender_route.TARGET_SPEEDUP:g}x" if judged else "",
+                                 verdict(b["speedup"] >= blender_route.TARGET_SPEEDUP) if judged else ""))
         else:
             why = next((r.get("blender") for r in bl.get("rows", []) if isinstance(r.get("blender"), str)),
                        bl.get("bpy", "skipped"))
@@ -65,7 +90,7 @@ def summary(results: dict) -> list[tuple[str, str, str, str]]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer runs; scaling up to N=1000")
+    ap.add_argument("--quick", action="store_true", help="fewer runs; scaling up to N=1000, memory at N=10,000")
     ap.add_argument("--skip-blender", action="store_true")
     ap.add_argument("--scaling-timeout", type=float, default=120, help="seconds per N and run (default 120)")
     a = ap.parse_args()
@@ -75,7 +100,10 @@ def main() -> int:
     results: dict = {}
     jobs = [("latency", lambda: latency.run(runs), latency.table),
             ("scaling", lambda: scaling.run(sizes, a.scaling_timeout), scaling.table),
-            ("size", lambda: size.run(), size.table)]
+            ("size", lambda: size.run(), size.table),
+            ("batch", lambda: batch.run(rounds=1 if a.quick else 3), batch.table),
+            ("check", lambda: check.run(runs=1 if a.quick else 3), check.table),
+            ("memory", lambda: memory.run((10000,) if a.quick else memory.SIZES), memory.table)]
     if not a.skip_blender:
         jobs.append(("blender_route", lambda: blender_route.run(2 if a.quick else 3), blender_route.table))
     crashed = False

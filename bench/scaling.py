@@ -26,8 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _pipeline import PY, fmt_s, machine, run_json, save  # noqa: E402
 
 SIZES = (10, 100, 1000, 10000)
-TARGET_RATIO = 12.0          # 10,000 blocks cost at most 12x what 1,000 cost
-TARGET_RATE = 5000.0         # rule applications per second, in-process
+TARGET_RATIO = 11.0          # 10,000 applications cost at most 11x what 1,000 cost
+TARGET_RATE = 8000.0         # rule applications per second, in-process, at 10,000
 REPEAT = 3                   # timed runs per N, in one process
 
 CHILD = r"""
