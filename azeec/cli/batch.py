@@ -20,6 +20,7 @@ import os
 import signal
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -187,7 +188,9 @@ def _in_pool(work, paths: list[Path], workers: int, finished) -> None:
     with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker,
                                                 initargs=(work, "json" if report.as_json_lines() else "text",
                                                           os.getpid())) as pool:
-        futures = {pool.submit(_in_worker, index, path): index for index, path in enumerate(paths)}
+        with warnings.catch_warnings():   # Python 3.12+ warns of fork in a threaded process: the other
+            warnings.simplefilter("ignore", DeprecationWarning)   # thread only waits (run_deep's join)
+            futures = {pool.submit(_in_worker, index, path): index for index, path in enumerate(paths)}
         seen: set[int] = set()
         for future in concurrent.futures.as_completed(futures):
             try:
