@@ -8,7 +8,8 @@ import json
 import pytest
 
 from azeec.compiler import Options, compile_source
-from azeec.base.diagnostics import CompileError, nearest
+from azeec.base.diagnostics import CompileError
+from azeec.data.suggestions import nearest
 from azeec.data.library import load_library
 from azeec.language.parse import detect_notation, parse
 from azeec.language.syntax import shape

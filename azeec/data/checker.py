@@ -9,12 +9,14 @@ is only known when a rule is applied, so resolve checks that.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import replace
 
-from azeec.base.diagnostics import Diagnostic, Label, did_you_mean
+from azeec.base.diagnostics import Diagnostic, Label
 from azeec.base.diagnostics import codes as diag
 from azeec.data import nodes as n
 from azeec.data.natives import NATIVES, NativeChecks
+from azeec.data.suggestions import did_you_mean
 from azeec.language import syntax as ast
 from azeec.language.syntax import MANUAL_OPERATORS
 
@@ -32,6 +34,12 @@ class Checker(NativeChecks):
         self.morphset = morphset
         self.default_sign_duration = default_sign_duration
         self.diagnostics: list[Diagnostic] = []
+
+    @functools.cached_property
+    def _names(self) -> frozenset[str]:
+        """The rules and signs a misspelt name is matched against: read once per checker (a
+        check adds no rule or sign), so a file of unknown names is not O(n x library)."""
+        return frozenset(self.lib.rules) | frozenset(self.lib.signs)
 
     def _error(self, diagnostic: Diagnostic) -> None:
         self.diagnostics.append(diagnostic)
@@ -102,7 +110,7 @@ class Checker(NativeChecks):
                 return n.Const(n.Point(name), expr.span, name)
             if manual:
                 return n.Const(n.Carried({"name": name}), expr.span, name)
-        hint = did_you_mean(name, self.lib.names())
+        hint = did_you_mean(name, self._names)
         if expr.args:
             self._error(diag.unknown_rule(expr.span, name=name, hint=hint or "`azeec rules` lists the rules"))
             for arg in expr.args:

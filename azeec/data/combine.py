@@ -6,9 +6,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from azeec.base.diagnostics import CompileError, Span, did_you_mean
+from azeec.base.diagnostics import CompileError, Span
 from azeec.base.diagnostics import codes as diag
 from azeec.data.morphset import load_morphset
+from azeec.data.suggestions import did_you_mean
 from azeec.data.tomlfile import line_of, parse_toml, unknown_keys
 
 POLICIES = ("sum", "max", "priority")

@@ -9,9 +9,10 @@ import tomllib
 from dataclasses import dataclass, field
 
 from azeec.base import cache
-from azeec.base.diagnostics import CompileError, Span, nearest
+from azeec.base.diagnostics import CompileError, Span
 from azeec.base.diagnostics import codes as diag
 from azeec.base.resources import data
+from azeec.data.suggestions import nearest
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,12 @@ class MorphSet:
         return self.carried.get(name)
 
     def suggestions(self, name: str) -> list[str]:
-        return nearest(name, list(self._by_id) + list(self.aliases) + list(self.carried))
+        return nearest(name, self._names)
+
+    @functools.cached_property
+    def _names(self) -> frozenset[str]:
+        """Every name a misspelt morph is matched against, gathered once."""
+        return frozenset(self._by_id) | frozenset(self.aliases) | frozenset(self.carried)
 
     def __post_init__(self):
         object.__setattr__(self, "_by_id", {m.id: m for m in self.morphs})

@@ -7,11 +7,12 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from azeec.base.diagnostics import Diagnostic, Span, did_you_mean
+from azeec.base.diagnostics import Diagnostic, Span
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_DURATION
 from azeec.data import nodes as n
 from azeec.data.constraints import ManualConstraint, MorphConstraint, Motion
+from azeec.data.suggestions import did_you_mean
 from azeec.language import syntax as ast
 
 KEY_OPTIONS = ("motion", "onset", "offset", "period", "depth")

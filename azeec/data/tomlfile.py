@@ -5,8 +5,9 @@ from __future__ import annotations
 import re
 import tomllib
 
-from azeec.base.diagnostics import CompileError, Diagnostic, Message, Span, did_you_mean
+from azeec.base.diagnostics import CompileError, Diagnostic, Message, Span
 from azeec.base.diagnostics import codes as diag
+from azeec.data.suggestions import did_you_mean
 
 
 def parse_toml(text: str, file: str, malformed: Message = diag.malformed_lexicon_toml) -> dict:

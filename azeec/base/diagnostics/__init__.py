@@ -6,7 +6,6 @@ docs/diagnostics.md documents every code of the table (tests/test_diagnostics.py
 """
 from __future__ import annotations
 
-import difflib
 import enum
 import string
 import unicodedata
@@ -114,9 +113,12 @@ class CompileError(Exception):
 
 @dataclass
 class Sources:
-    """The text of every file read in a run, so diagnostics can quote it."""
+    """The text of every file read in a run, so diagnostics can quote it. Each text is
+    split into lines once, on the first quote from it: a file with a warning on each of
+    its n lines is quoted in O(n), not O(n^2)."""
 
     texts: dict[str, str] = field(default_factory=dict)
+    _lines: dict[str, tuple[str, list[str]]] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def add(self, name: str, text: str) -> None:
         self.texts[name] = text
@@ -125,7 +127,10 @@ class Sources:
         text = self.texts.get(name)
         if text is None:
             return None
-        lines = text.splitlines()
+        split = self._lines.get(name)
+        if split is None or split[0] is not text:   # a text replaced since: split it again
+            split = self._lines[name] = (text, text.splitlines())
+        lines = split[1]
         if 1 <= line <= len(lines):
             return lines[line - 1]
         return None
@@ -135,27 +140,3 @@ def fold(name: str) -> str:
     """A name without case or accents: `Irak` = `irak`, `météo` = `meteo`, `âge` = `age`."""
     decomposed = unicodedata.normalize("NFKD", name.casefold())
     return "".join(ch for ch in decomposed if not unicodedata.combining(ch))
-
-
-def nearest(name: str, candidates, n: int = 3) -> list[str]:
-    """The closest known names, for 'did you mean' hints: spellings that differ only
-    in case or accents first (`âge` -> `age`, not `neige`), then the nearest by letters."""
-    pool = sorted(set(candidates))
-    key = fold(name)
-    by_fold: dict[str, list[str]] = {}
-    for c in pool:
-        by_fold.setdefault(fold(c), []).append(c)
-    same = [c for c in by_fold.get(key, []) if c != name]
-    folded = [c for k in difflib.get_close_matches(key, list(by_fold), n=n, cutoff=0.75) for c in by_fold[k]]
-    close = difflib.get_close_matches(name, pool, n=n, cutoff=0.6)
-    if not same + folded + close:
-        lowered = {c.lower(): c for c in pool}
-        close = [lowered[c] for c in difflib.get_close_matches(name.lower(), list(lowered), n=n, cutoff=0.5)]
-    return list(dict.fromkeys(same + folded + close))[:n]
-
-
-def did_you_mean(name: str, candidates, quote: str = "") -> str | None:
-    close = nearest(name, candidates)
-    if not close:
-        return None
-    return "did you mean " + " or ".join(f"{quote}{c}" for c in close) + "?"

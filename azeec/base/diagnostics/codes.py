@@ -2,7 +2,7 @@
 section in docs/diagnostics.md), then each message under it, a template of named fields
 with its hint. A message is the constructor of its diagnostic:
 
-    diag.unknown_rule(expr.span, name=name, hint=did_you_mean(name, rules))
+    diag.unknown_rule(expr.span, name=name, hint=did_you_mean(name, rules))   # azeec.data.suggestions
 
 Text and JSON are rendered from what it returns, in render.py.
 """
