@@ -37,7 +37,7 @@ def test_cached_returns_the_stored_value_only_for_the_same_inputs(tmp_path, monk
     assert cache.cached("probe", [("in", "2")], build(4), list) == {"value": 4}       # not of the type: built
     monkeypatch.setenv("AZEEC_NO_CACHE", "1")
     assert cache.cached("probe", [("in", "2")], build(5), dict) == {"value": 5}       # off: always built
-    assert cache.file_for("grammar-functional", [("g", "x")], ".lark") is None
+    assert cache.folder() is None
     assert built == [1, 3, 4, 5]
 
 
@@ -66,3 +66,27 @@ def test_the_same_bytes_with_and_without_the_cache(tmp_path):
     assert len(list((tmp_path / "c").glob("*.pickle"))) >= 3      # library, morph set, plan
     assert outputs["cold"] == outputs["warm"] == outputs["off"]
     assert len(outputs["cold"][0]) > 1000
+
+
+def test_the_code_stamp_changes_with_any_edit_of_a_module(tmp_path):
+    """The key's stamp of azeec's own code: the same for the same files, another after an
+    edit (even one that keeps the size), a new module or a removed one; bytecode and other
+    files do not count."""
+    package = tmp_path / "azeec"
+    (package / "data" / "__pycache__").mkdir(parents=True)
+    (package / "__init__.py").write_text("x = 1\n")
+    (package / "data" / "nodes.py").write_text("class Node: pass\n")
+    stamp = cache.code_stamp(str(package))
+    assert stamp == cache.code_stamp(str(package))
+    (package / "data" / "__pycache__" / "nodes.cpython-311.pyc").write_bytes(b"\0" * 40)
+    (package / "data" / "notes.txt").write_text("not code\n")
+    assert cache.code_stamp(str(package)) == stamp
+    before = os.stat(package / "data" / "nodes.py").st_mtime_ns
+    (package / "data" / "nodes.py").write_text("class Edge: pass\n")       # the same size
+    os.utime(package / "data" / "nodes.py", ns=(before + 10**6, before + 10**6))
+    edited = cache.code_stamp(str(package))
+    (package / "data" / "plan.py").write_text("")
+    added = cache.code_stamp(str(package))
+    (package / "data" / "plan.py").unlink()
+    assert len({stamp, edited, added}) == 3 and cache.code_stamp(str(package)) == edited
+    assert len(cache._code_stamp()) == 32

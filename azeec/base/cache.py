@@ -1,5 +1,5 @@
 """azeec's on-disk cache: work that depends only on its inputs' text (the parsed
-templates, the morph set, the profiles, the built-in bust's plan, the grammars' tables),
+templates, the morph set, the profiles, the built-in bust's plan, the grammars' LALR tables),
 done once and read back on later runs. docs/cache.md says where it lives and how to clear it.
 
 One key scheme (`entry`): a kind, then every input as a (label, text) pair, hashed with
@@ -41,13 +41,26 @@ def folder() -> Path | None:
 
 @functools.cache
 def _code_stamp() -> bytes:
-    """azeec's own source: a changed class definition must not meet an old pickle."""
-    digest = hashlib.sha256()
-    package = Path(__file__).parent.parent
-    for path in sorted(package.rglob("*.py")):
-        digest.update(path.relative_to(package).as_posix().encode())
-        digest.update(path.read_bytes())
-    return digest.digest()
+    return code_stamp(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def code_stamp(package: str) -> bytes:
+    """azeec's own source, so that a changed class definition never meets an old pickle:
+    each .py file's path, size and modification time (ns), the test Python itself applies
+    to decide that a module's bytecode is current; an edit in an editable install changes
+    it. (Hashing every file's text instead cost each cached start 2.1 ms.)"""
+    found = []
+    folders = [package]
+    while folders:
+        with os.scandir(folders.pop()) as entries:
+            for item in entries:
+                if item.is_dir(follow_symlinks=False):
+                    if item.name != "__pycache__":
+                        folders.append(item.path)
+                elif item.name.endswith(".py"):
+                    info = item.stat()
+                    found.append(f"{item.path[len(package):]}\0{info.st_size}\0{info.st_mtime_ns}")
+    return hashlib.sha256("\n".join(sorted(found)).encode("utf-8", "surrogateescape")).digest()
 
 
 Inputs = Iterable[tuple[str, str]]     # (label, text): what an entry was made from
@@ -74,13 +87,6 @@ def cached(kind: str, inputs: Inputs, build: Callable[[], T], of_type: type) -> 
     value = build()
     _store(name, value)
     return value
-
-
-def file_for(kind: str, inputs: Inputs, suffix: str) -> Path | None:
-    """Where a library that writes its own cache file (lark) keeps this entry: in the
-    private folder only, or None when the cache is off or not this user's alone."""
-    where = private_folder()
-    return where / f"{entry(kind, inputs)}{suffix}" if where is not None else None
 
 
 TAG = hashlib.sha256().digest_size
@@ -113,12 +119,6 @@ def _private(where: Path, create: bool) -> bytes | None:
         return secret if len(secret) == 32 else None
     except OSError:
         return None
-
-
-def private_folder() -> Path | None:
-    """The cache folder, made 0700 if need be, if it is this user's alone; else None."""
-    where = folder()
-    return where if where is not None and _private(where, create=True) is not None else None
 
 
 def _tag(secret: bytes, name: str, body: bytes) -> bytes:
@@ -165,7 +165,7 @@ def _store(name: str, value) -> None:
             handle.write(_tag(secret, name, body))
             handle.write(body)
         os.replace(tmp, where / f"{name}.pickle")
-        prune(name, ".pickle")
+        _prune(where, name)
     except Exception:
         if tmp is not None:
             try:
@@ -174,15 +174,14 @@ def _store(name: str, value) -> None:
                 pass
 
 
-def prune(name: str, suffix: str) -> None:
-    """Remove older entries of the same kind: the cache keeps one of each."""
-    where = folder()
+def _prune(where: Path, name: str) -> None:
+    """Remove older entries of the same kind: the cache keeps one of each (and no grammar
+    tables in lark's own files, as azeec 0.2.0 kept them)."""
     kind = name.rsplit("-", 1)[0]
-    if where is None:
-        return
-    for old in where.glob(f"{kind}-*{suffix}"):
-        if old.name != f"{name}{suffix}" and old.name[len(kind) + 1:-len(suffix)].isalnum():
-            try:
-                old.unlink()
-            except OSError:
-                pass
+    for suffix in (".pickle", ".lark"):
+        for old in where.glob(f"{kind}-*{suffix}"):
+            if old.name != f"{name}{suffix}" and old.name[len(kind) + 1:-len(suffix)].isalnum():
+                try:
+                    old.unlink()
+                except OSError:
+                    pass

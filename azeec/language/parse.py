@@ -6,10 +6,11 @@ The grammars live in grammar/*.lark. Both notations give the same tree, so
 from __future__ import annotations
 
 import functools
+import io
 import re
 import threading
-from pathlib import Path
 
+import lark
 from lark import Lark
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 from lark.indenter import DedentError, Indenter
@@ -35,25 +36,34 @@ class _AzeeIndenter(Indenter):
 
 @functools.cache
 def parser(notation: str) -> tuple[Lark, Builder]:
-    """The LALR parser and the builder it calls on each reduction. Its tables are cached
-    beside the templates' (azeec.base.cache), keyed by the grammar's text, since building
-    them costs more than a parse."""
+    """The LALR parser and the builder it calls on each reduction. Its tables are kept in
+    azeec's cache (authenticated like every entry: lark's own cache file is a pickle it
+    reads unchecked), keyed by the grammar's text and lark's version: building them costs
+    ~25 ms a grammar, reading them back ~2 ms."""
     text = data("grammar").joinpath(f"{notation}.lark").read_text("utf-8")
     builder = Functional() if notation == "functional" else Vertical()
     options = dict(parser="lalr", maybe_placeholders=False, transformer=builder)
     if notation == "vertical":
         options["postlex"] = _AzeeIndenter()
-    where = cache.file_for(f"grammar-{notation}", [(f"grammar/{notation}.lark", text)], ".lark")
-    if where is not None:   # lark's cache is a pickle: only from a folder no one else writes
-        options["cache"] = str(where)
-    try:
-        lark = Lark(text, **options)
-        if "cache" in options:
-            cache.prune(Path(options["cache"]).stem, ".lark")
-    except OSError:   # an unwritable cache is no reason to fail
-        options.pop("cache", None)
-        lark = Lark(text, **options)
-    return lark, builder
+    built: list[Lark] = []
+
+    def tables() -> bytes:
+        built.append(Lark(text, **options))
+        out = io.BytesIO()
+        built[0].save(out, exclude_options=GIVEN_AT_LOAD)
+        return out.getvalue()
+    saved = cache.cached(f"grammar-{notation}", [(f"grammar/{notation}.lark", text), ("lark", lark.__version__)],
+                         tables, bytes)
+    if built:
+        return built[0], builder
+    try:   # as lark reads its own cache: the tables, then what cannot be pickled
+        return Lark.__new__(Lark)._load(io.BytesIO(saved), **{k: options[k] for k in GIVEN_AT_LOAD & options.keys()}), \
+            builder
+    except Exception:   # tables another lark cannot read: build them
+        return Lark(text, **options), builder
+
+
+GIVEN_AT_LOAD = frozenset({"transformer", "postlex"})   # the options a saved parser is not saved with
 
 
 _PARSING = threading.Lock()   # one builder per parser: one parse at a time sets its `file`
