@@ -32,6 +32,7 @@ __all__ = ["DEFAULT_SIGN_DURATION", "Library", "Rule", "Sign", "load_library"]
 
 @dataclass(frozen=True)
 class Sign:
+    """A lexical sign of the lexicon: its gloss and how long it lasts."""
     gloss: str
     duration: float
     source: str
@@ -40,6 +41,7 @@ class Sign:
 
 @dataclass
 class Library:
+    """Everything a compile is given to expand: rules, signs, motions, policies."""
     rules: dict[str, Rule] = field(default_factory=dict)
     signs: dict[str, Sign] = field(default_factory=dict)
     folded: dict[str, str] = field(default_factory=dict)    # fold(gloss) -> gloss

@@ -17,6 +17,7 @@ from azeec.data.suggestions import nearest
 
 @dataclass(frozen=True)
 class Morph:
+    """One facial morph of the set: its id, region, side, AU and range."""
     id: str
     name: str
     region: str
@@ -37,6 +38,7 @@ class Corrective:
 
 @dataclass(frozen=True)
 class MorphSet:
+    """The named morphs a rule may constrain, their aliases and correctives."""
     name: str
     title: str
     morphs: tuple[Morph, ...]

@@ -51,6 +51,7 @@ class Carried:
 
 @dataclass(frozen=True)
 class Constraints:
+    """The morph and manual constraints a `cstr` fixes, worked out once."""
     morphs: tuple[MorphConstraint, ...] = ()
     manual: tuple[ManualConstraint, ...] = ()
 
@@ -108,6 +109,7 @@ class MorphNode:
 
 @dataclass(frozen=True)
 class CstrNode:
+    """`cstr ...`: the constraints of one key, morphs and manual ones."""
     items: tuple[object, ...]
     span: Span
     fixed: Constraints | None = None   # worked out once when nothing in it is a ^reference
@@ -151,6 +153,7 @@ class Boundary:
 
 @dataclass(frozen=True)
 class SyncBlock:
+    """One labelled block of a `sync`, with its boundaries if given."""
     label: str
     value: object
     span: Span
@@ -160,6 +163,7 @@ class SyncBlock:
 
 @dataclass(frozen=True)
 class SyncNode:
+    """`sync 'A x 'B y ...`: blocks placed against each other in time."""
     blocks: tuple[SyncBlock, ...]
     span: Span
 
@@ -187,6 +191,7 @@ class Nothing:
 
 @dataclass(frozen=True)
 class RuleParam:
+    """A parameter of a rule, read once when the library loads."""
     name: str
     default: object | None       # a checked node; None: 'nodefault (or 'variadic)
     variadic: bool = False       # takes every remaining item: each-of(a(), b(), c(), ...)
@@ -198,6 +203,7 @@ class RuleParam:
 
 @dataclass(frozen=True)
 class Rule:
+    """A rule of the library: its parameters and its checked body."""
     name: str
     params: tuple[RuleParam, ...]
     body: object                   # checked node (None until the library is checked)

@@ -30,6 +30,7 @@ from azeec.data.profiles import (APPROX, EXACT, MISSING, RANK, Profile, Symbol, 
 
 @dataclass(frozen=True)
 class Resolved:
+    """A profile's entry for a morph, as this avatar's targets can play it."""
     quality: str
     targets: tuple[tuple[Symbol, float], ...]   # (symbol, gain)
     note: str = ""
@@ -37,6 +38,7 @@ class Resolved:
 
 @dataclass
 class NodePlan:
+    """The profile chosen for one mesh node, and the targets it binds there."""
     node: int
     mesh: int
     names: tuple[str, ...]
@@ -49,6 +51,7 @@ class NodePlan:
 
 @dataclass
 class Cover:
+    """How one AZee morph is played on this avatar, for `azeec avatar-check`."""
     morph: str
     quality: str
     profile: str | None
@@ -58,6 +61,7 @@ class Cover:
 
 @dataclass
 class Plan:
+    """The avatar's morph plan: what plays each morph, node by node."""
     nodes: list[NodePlan]
     resolved: dict[str, dict[str, Resolved]]   # profile name -> morph -> resolution
     coverage: dict[str, Cover]

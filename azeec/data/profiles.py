@@ -40,6 +40,7 @@ def fold(name: str) -> str:
 
 @dataclass(frozen=True)
 class Entry:
+    """One way a profile moves an AZee morph: its targets and their gains."""
     quality: str                      # exact | approx
     targets: tuple[tuple[Symbol, float], ...]   # (symbol, gain)
     note: str = ""
@@ -47,6 +48,7 @@ class Entry:
 
 @dataclass
 class Profile:
+    """How one kind of avatar names its morph targets (morphsets/profiles/)."""
     name: str
     title: str
     kind: str

@@ -10,7 +10,6 @@ answers, ~20x sooner; a name asked again is answered from a table.
 """
 from __future__ import annotations
 
-import difflib
 import functools
 
 import numpy as np
@@ -55,6 +54,7 @@ class _Matcher:
         if not len(passing):
             return []
         passing = passing[np.argsort(-bound[passing], kind="stable")]
+        import difflib   # lazy: only a misspelt name needs it; 0.9 ms of each start (-X importtime)
         s = difflib.SequenceMatcher()
         s.set_seq2(word)
         found: list[tuple[float, str]] = []

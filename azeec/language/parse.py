@@ -45,6 +45,8 @@ def parser(notation: str) -> tuple[Lark, Builder]:
     options = dict(parser="lalr", maybe_placeholders=False, transformer=builder)
     if notation == "vertical":
         options["postlex"] = _AzeeIndenter()
+    if cache.folder() is None:
+        return Lark(text, **options), builder
     built: list[Lark] = []
 
     def tables() -> bytes:

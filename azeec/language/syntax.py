@@ -18,17 +18,20 @@ from azeec.base.diagnostics import Span
 
 @dataclass(frozen=True)
 class Node:
+    """Every syntax node knows where it was written, for diagnostics."""
     span: Span
 
 
 @dataclass(frozen=True)
 class Number(Node):
+    """A number, with its text as written (fmt prints it back unchanged)."""
     value: float
     text: str
 
 
 @dataclass(frozen=True)
 class String(Node):
+    """A string literal, `"..."`."""
     value: str
 
 

@@ -46,6 +46,7 @@ class Label:
 
 @dataclass(frozen=True)
 class Diagnostic:
+    """One problem found, as data: render.py makes it text or JSON."""
     code: str | None               # None: a usage or internal error, which has no code
     severity: Severity
     message: str

@@ -1,0 +1,67 @@
+"""Start-up (issue 17): what a one-sign compile loads before it writes, as a user runs it.
+`python -m azeec` and the `azeec` script take the same way in (azeec.cli.run), which
+settles numpy's BLAS threads before numpy loads; a module a compile has no use for (and
+that measurably costs a start) is not imported on its way."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tomllib
+
+from conftest import ROOT
+
+# Runs `python -m azeec ARGS` in this interpreter and, as azeec ends the process, prints
+# what it had loaded and the BLAS setting numpy started with.
+PROBE = """
+import json, os, runpy, sys
+end = os._exit
+def report(code):
+    print(json.dumps({"code": code, "blas": os.environ.get("OPENBLAS_NUM_THREADS"),
+                      "omp": os.environ.get("OMP_NUM_THREADS"), "modules": sorted(sys.modules)}), flush=True)
+    end(code)
+os._exit = report
+sys.argv = ["azeec", *sys.argv[1:]]
+runpy.run_module("azeec", run_name="__main__")
+"""
+
+
+def _run(tmp_path, *args, **env) -> dict:
+    clean = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    done = subprocess.run([sys.executable, "-c", PROBE, *map(str, args)], capture_output=True, text=True,
+                          timeout=120, env={**clean, **env}, cwd=tmp_path)
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def test_a_compile_loads_what_it_uses_and_no_more(tmp_path):
+    src = tmp_path / "one.azee"
+    src.write_text("big-threatening(hot())\n")
+    seen = _run(tmp_path, "compile", src, "-o", tmp_path / "one.glb")
+    assert seen["code"] == 0 and (tmp_path / "one.glb").stat().st_size > 100_000
+    modules = set(seen["modules"])
+    assert {"numpy", "lark", "azeec.compiler", "azeec.gltf.export", "azeec.data.suggestions"} <= modules
+    # difflib: only a misspelt name needs it; pygltflib, matplotlib: tests and plots only
+    assert not modules & {"difflib", "pygltflib", "matplotlib", "azeec.language.fmt", "azeec.view.server"}
+
+
+def test_a_misspelt_name_loads_difflib_for_its_hint(tmp_path):
+    src = tmp_path / "one.azee"
+    src.write_text("big-threatening(hotx())\n")
+    seen = _run(tmp_path, "check", src)
+    assert seen["code"] == 0 and "difflib" in seen["modules"]
+
+
+def test_python_m_azeec_starts_numpy_with_one_blas_thread_unless_the_user_chose(tmp_path):
+    src = tmp_path / "one.azee"
+    src.write_text("hot()\n")
+    seen = _run(tmp_path, "check", src)
+    assert seen["code"] == 0 and "numpy" in seen["modules"] and (seen["blas"], seen["omp"]) == ("1", "1")
+    seen = _run(tmp_path, "check", src, OPENBLAS_NUM_THREADS="3")
+    assert (seen["blas"], seen["omp"]) == ("3", "1")
+
+
+def test_the_azeec_script_is_the_same_entry_point():
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text("utf-8"))["project"]["scripts"]
+    assert scripts == {"azeec": "azeec.cli:run"}
+    assert (ROOT / "azeec" / "__main__.py").read_text("utf-8").split() == ["from", "azeec.cli", "import", "run", "run()"]
