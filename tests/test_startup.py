@@ -65,3 +65,16 @@ def test_the_azeec_script_is_the_same_entry_point():
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text("utf-8"))["project"]["scripts"]
     assert scripts == {"azeec": "azeec.cli:run"}
     assert (ROOT / "azeec" / "__main__.py").read_text("utf-8").split() == ["from", "azeec.cli", "import", "run", "run()"]
+
+
+def test_the_built_in_bust_passes_every_check_a_users_avatar_gets():
+    """load_avatar leaves the checks out for the bust azeec ships; they would find nothing."""
+    from azeec.gltf import container, safety
+    from azeec.gltf.avatar import builtin_avatar_bytes, load_avatar
+    raw = builtin_avatar_bytes()
+    gltf, chunk = container.split(raw, "bust")
+    assert container.glb_problems(raw, "bust") == [] and len(gltf["accessors"]) > 100
+    assert safety.check_schema(gltf, "bust") == [] and safety.check_uris(gltf, "bust") == []
+    assert safety.check_ranges(gltf, safety.declared_sizes(gltf, chunk), "bust") == []
+    bust = load_avatar()
+    assert safety.check_ranges(bust.gltf, [len(bust.blob)], "bust") == [] and len(bust.targets) >= 1

@@ -6,7 +6,8 @@ extras, unknown properties, other animations, skins, textures.  Only the buffers
 change: a .gltf's external or data-URI buffers and images are gathered into the
 single binary chunk of the .glb azeec writes (the container's Document).  A user's
 avatar is read whole under MAX_AVATAR_BYTES, the file and what it names together,
-and checked (safety) before any of its numbers are trusted.
+and checked (safety) before any of its numbers are trusted; the built-in bust, azeec's
+own file, is not checked again at each start (2.9 ms of a one-sign compile).
 """
 from __future__ import annotations
 
@@ -60,9 +61,10 @@ def load_avatar(path: Path | None = None) -> Avatar:
         raw, source = limits.read_input(path, limits.MAX_AVATAR_BYTES, "avatar"), str(path)
     safety.raise_if(container.glb_problems(raw, source))
     gltf, chunk = container.split(raw, source)
-    safety.raise_if(safety.check_schema(gltf, source))
-    safety.raise_if(safety.check_uris(gltf, source) + safety.check_ranges(gltf, safety.declared_sizes(gltf, chunk),
-                                                                         source))
+    if path is not None:   # safety is for what azeec did not write: the bust passes it (tests/test_startup.py)
+        safety.raise_if(safety.check_schema(gltf, source))
+        safety.raise_if(safety.check_uris(gltf, source) + safety.check_ranges(
+            gltf, safety.declared_sizes(gltf, chunk), source))
     try:
         if path is not None and container.names_files(gltf):
             try:   # the folder, opened once: every buffer and image is opened from it, links refused
@@ -73,7 +75,8 @@ def load_avatar(path: Path | None = None) -> Avatar:
     finally:
         if folder is not None:
             os.close(folder)
-    safety.raise_if(safety.check_ranges(gltf, [len(blob)], source))
+    if path is not None:
+        safety.raise_if(safety.check_ranges(gltf, [len(blob)], source))
     return Avatar(gltf, blob, morph_targets(gltf), source, vrm_expressions(gltf))
 
 
