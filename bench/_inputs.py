@@ -4,12 +4,9 @@ from one line to the next) near a real one (so each diagnostic carries a suggest
 Diagnostics should cost time linear in their number. Not a test module."""
 from __future__ import annotations
 
+from _pipeline import unknown_signs   # W101 on each line: bench/check.py's input
+
 RULES = ("big-threatening", "no-worries")
-
-
-def unknown_signs(n: int) -> str:
-    """W101 on each line: a rule over a sign the lexicon does not have."""
-    return "".join(f"{RULES[i % 2]}(hotx{i}())\n" for i in range(n))
 
 
 def unknown_rules(n: int) -> str:
