@@ -4,9 +4,10 @@ Nearness is difflib's (SequenceMatcher's ratio, get_close_matches' cutoffs and o
 a file can misspell thousands of names against the same lexicon, and difflib scores every
 candidate in Python (~0.3 ms per query over azeec's 160 rules and signs). So each set of
 candidates is indexed once (`Names`): a matrix of each candidate's letter counts gives, in
-one numpy step, the bound difflib's quick_ratio puts on every ratio, and only the
-candidates that bound lets through are scored, by difflib itself, in difflib's order. Same
-answers, ~20x sooner; a name asked again is answered from a table.
+one numpy step, the bound difflib's quick_ratio puts on every ratio; candidates are taken
+best bound first, a longest common subsequence (a tighter bound, a few integer operations)
+passes over those that cannot rank, and only the rest are scored, by difflib itself. Same
+answers, 5-30x sooner; a name asked again is answered from a table.
 """
 from __future__ import annotations
 
