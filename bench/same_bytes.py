@@ -1,5 +1,5 @@
-"""Same bytes as the base commit (issue 16): run azeec's command line from the base commit
-(default 3e8f45a, where the house step starts) and from this checkout on the same generated
+"""Same bytes as the base commit (issues 16 and 17): run azeec's command line from the base commit
+(default d8da26c, where issue 17 starts) and from this checkout on the same generated
 cases, and compare exit code, stdout, stderr and every file left behind, byte for byte.
 
 Both sides are driven only through `python -m azeec` (PYTHONPATH = the side's checkout, the
@@ -25,12 +25,12 @@ any .azee only this checkout has):
             one per process, each with its own exit code
   known-bad every input of tests/test_diagnostics.py's CASES table, and usage errors
 
-    python bench/same_bytes.py [--base 3e8f45a] [--base-dir DIR] [--keep] [--jobs 2] [-k TEXT]
+    python bench/same_bytes.py [--base d8da26c] [--base-dir DIR] [--keep] [--jobs 2] [-k TEXT]
 
 Exit 0 when every case matches, 1 when one differs (the first difference of each is printed).
-A case whose only differences are the changes issue 16 asks for (PERMITTED: the new
---diagnostics option in --help, E110's "first given here" span) is counted apart as
-permitted; --strict counts it as differing.
+A case whose only differences are the changes issue 17 asks for (PERMITTED: compile and
+check's new batch options in their --help and usage, check's summary line after several
+files) is counted apart as permitted; --strict counts it as differing.
 """
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _base import base_checkout  # noqa: E402
 
-BASE = "3e8f45a"
+BASE = "d8da26c"   # main after the house step (issue 16), where issue 17 starts
 ROOT = Path(__file__).resolve().parent.parent
 TIMEOUT_S = 300
 COMPILE_MODES = {
@@ -387,53 +387,46 @@ def compare(base: tuple, head: tuple) -> list[str]:
     return diffs
 
 
-# The changes issue 16 itself asks for, and nothing else: each undoes, on this checkout's text
-# output, one permitted change, so that a case whose only differences are these is reported as
-# permitted, not as the same (--strict counts them as differences).
-def _flat(text: bytes) -> bytes:
-    return b" ".join(text.split())
+# The changes issue 17 asks for, and nothing else: each maps a (base, head) pair of one text
+# stream to what is left once that change is set aside, so that a case whose only differences
+# are these is reported as permitted, not as the same (--strict counts them as differences).
+SUMMARY = re.compile(rb"^azeec: \d+ files: .*\n", re.M)
 
 
-def _without_diagnostics_option(text: bytes) -> bytes:
-    """--diagnostics {text,json} on every command: out of the usage line and the option list.
-    argparse re-aligns and re-wraps a whole --help around a longer option, so a --help is
-    compared with its whitespace flattened (the words and their order still count)."""
-    if b"--diagnostics {text,json}" not in text:
-        return text
-    text = _flat(text).replace(b" [--diagnostics {text,json}]", b"")
-    return re.sub(rb" --diagnostics \{text,json\} text \(default\):.*?\(docs/diagnostics\.md\)", b"", text)
+def _without_batch_summary(base: bytes, head: bytes) -> tuple[bytes, bytes]:
+    """`check` of several files ends with one summary line on the standard output."""
+    return base, SUMMARY.sub(b"", head)
 
 
-def _without_first_given_here(text: bytes) -> bytes:
-    """E110's secondary span: the label line under the first occurrence, and the quoted line
-    above it when the first occurrence is on a line of its own."""
-    out: list[bytes] = []
-    for line in text.split(b"\n"):
-        if re.fullmatch(rb"\s*\|\s*-+ first given here", line):
-            if out and re.match(rb"\s*\d+ \| ", out[-1]):
-                out.pop()
-            continue
-        out.append(line)
-    return b"\n".join(out)
+def _without_batch_options(base: bytes, head: bytes) -> tuple[bytes, bytes]:
+    """compile and check gained -d, -j, --progress, --depfile and -MD, and take several
+    inputs: their --help and usage texts are rewrapped around the new options, so such a
+    text (the one that shows `[-j N]`, where the base's does not) is set aside whole. The
+    usage line of every other command, and every other stream, still counts."""
+    if b"[-j N]" in head and b"[-j N]" not in base and (b"usage: azeec compile" in head or b"usage: azeec check" in head):
+        return b"", b""
+    return base, head
 
 
-PERMITTED = (("--diagnostics option in --help", _without_diagnostics_option),
-             ("E110 first given here", _without_first_given_here))
+def _without_plural_compile(base: bytes, head: bytes) -> tuple[bytes, bytes]:
+    """`azeec --help` says compile takes files, in the plural."""
+    return base, head.replace(b"compile .azee files to .glb animations", b"compile an .azee file to a .glb animation")
+
+
+PERMITTED = (("batch summary line of check", _without_batch_summary),
+             ("compile in the plural in azeec --help", _without_plural_compile),
+             ("batch options in compile/check --help and usage", _without_batch_options))
 
 
 def permitted(base: tuple, head: tuple) -> list[str]:
     """The permitted changes that account for every difference, or [] when they do not."""
-    used, flat = [], False
-    h_out, h_err = head[1], head[2]
+    used = []
+    b_out, b_err, h_out, h_err = base[1], base[2], head[1], head[2]
     for name, undo in PERMITTED:
-        o, e = undo(h_out), undo(h_err)
-        if (o, e) != (h_out, h_err):
+        (nb_out, nh_out), (nb_err, nh_err) = undo(b_out, h_out), undo(b_err, h_err)
+        if (nb_out, nh_out, nb_err, nh_err) != (b_out, h_out, b_err, h_err):
             used.append(name)
-            flat = flat or undo is _without_diagnostics_option
-        h_out, h_err = o, e
-    b_out, b_err = (_flat(base[1]), _flat(base[2])) if flat else (base[1], base[2])
-    if flat:
-        h_out, h_err = _flat(h_out), _flat(h_err)
+        b_out, h_out, b_err, h_err = nb_out, nh_out, nb_err, nh_err
     same = not compare((base[0], b_out, b_err, base[3]), (head[0], h_out, h_err, head[3]))
     return used if used and same else []
 
@@ -466,7 +459,7 @@ def main() -> int:
     ap.add_argument("--python", default=sys.executable, help="interpreter for both sides (default: this one)")
     ap.add_argument("-k", dest="only", metavar="TEXT", help="only the cases whose family or name contains TEXT")
     ap.add_argument("--show", type=int, default=25, help="differing cases printed in full (default 25)")
-    ap.add_argument("--strict", action="store_true", help="count the changes issue 16 permits as differences too")
+    ap.add_argument("--strict", action="store_true", help="count the changes issue 17 permits as differences too")
     a = ap.parse_args()
     started = time.perf_counter()
     with base_checkout(ROOT, a.base, a.base_dir, "azeec-same-bytes-", a.keep) as (base, work):
