@@ -87,14 +87,6 @@ def with_eye_looks(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding]
     return out
 
 
-def weight_matrix(binding: Binding, keyframes: Keyframes, part: str = "values") -> np.ndarray:
-    """Full weight vectors (keys x the node's targets) for one part of the keys."""
-    out = np.zeros((keyframes.count, len(binding.target.names)), dtype=np.float64)
-    for index, at, sums in driven(binding, keyframes, part):
-        out[at, index] = sums
-    return out
-
-
 def driven(binding: Binding, keyframes: Keyframes, part: str = "values") -> list[tuple[int, np.ndarray, np.ndarray]]:
     """(target index, key indices, float64 sums) per driven target of the node, in target
     order: each target's columns added up, in the binding's order, over the keys where one
