@@ -62,7 +62,7 @@ class MorphCurve:
         t, order = in_order(t)
         value, slope = self._raw_sorted(t, side)
         if self.may_leave_range():
-            near = np.flatnonzero(self._may_leave_at(t))
+            near = np.flatnonzero(self.may_leave_at(t))
             if len(near):
                 probe, _ = self._raw_sorted(t[near] + side * EPS, side)
                 slope[near] = np.where((probe > self.high) | (probe < self.low), 0.0, slope[near])
@@ -82,13 +82,18 @@ class MorphCurve:
     def support(self, t: np.ndarray) -> np.ndarray:
         """Which of the sorted times t fall where some contribution is under way
         (outside, every envelope is neutral)."""
+        inside = np.zeros(len(t), dtype=bool)
+        inside[self.support_at(t)] = True
+        return inside
+
+    def support_at(self, t: np.ndarray) -> np.ndarray:
+        """The indices of the sorted times t that `support` holds, increasing: made from the
+        stretches' index ranges, so a curve under way on a small part of a long animation
+        costs that part."""
         starts, ends = self._stretches
         lo = np.searchsorted(t, starts - MARGIN, "left")
         hi = np.searchsorted(t, ends + MARGIN, "right")
-        marks = np.zeros(len(t) + 1, dtype=np.int64)
-        np.add.at(marks, lo, 1)
-        np.add.at(marks, hi, -1)
-        return np.cumsum(marks[:-1]) > 0
+        return ranges(lo, hi)
 
     @functools.cached_property
     def _stretches(self) -> tuple[np.ndarray, np.ndarray]:
@@ -140,7 +145,9 @@ class MorphCurve:
             return above, down(t) < self.low - ROUNDING
         return above, np.zeros_like(above)
 
-    def _may_leave_at(self, t: np.ndarray) -> np.ndarray:
+    def may_leave_at(self, t: np.ndarray) -> np.ndarray:
+        """Where the weights under way could take the sum out of the morph's range (elsewhere
+        the clamp cannot hold, and neither slopes nor warnings need it)."""
         above, below = self.may_pass(t)
         return above | below
 
@@ -170,3 +177,17 @@ class MorphCurve:
 
     def sources(self) -> tuple[Contribution, ...]:
         return self.own + self.borrowed
+
+
+def ranges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The integers in the union of [lo, hi) (lo increasing), increasing."""
+    keep = hi > lo
+    lo, hi = lo[keep], np.maximum.accumulate(hi[keep]) if keep.any() else hi[keep]
+    if not len(lo):
+        return np.zeros(0, dtype=np.int64)
+    new = np.concatenate(([True], lo[1:] > hi[:-1]))            # a range not joined to those before
+    last = np.concatenate((new[1:], [True]))
+    lo, hi = lo[new], hi[last]
+    n = hi - lo
+    return np.repeat(lo - np.concatenate(([0], np.cumsum(n)[:-1])), n) + np.arange(int(n.sum()))
+
