@@ -53,7 +53,7 @@ class Result:
     module: Module                      # parse: the utterances as written
     score: Score                        # resolve: timed blocks (with --blinks, the blinks too)
     timeline: Timeline                  # schedule: a motion curve per morph (with the eyeLook* morphs, if any)
-    keyframes: Keyframes                # keys: the keys of every moving morph, as written to the file
+    keyframes: Keyframes | None         # keys: the keys of every moving morph, as written (None: keys=False)
     rotations: dict[str, RotationKeys]  # keys: bone (head, neck, eye) -> its rotation keys
     glb: bytes | None                   # export: the .glb file; None when compiled with export=False
     diagnostics: tuple[Diagnostic, ...] = ()   # warnings and notes (errors raise CompileError)
@@ -95,10 +95,13 @@ def _untimed(stage: str) -> AbstractContextManager:
 
 
 def compile_source(text: str, file: str, options: Options = Options(), sources: Sources | None = None,
-                   export: bool = True, clock: Clock = _untimed, shared: Shared | None = None) -> Result:
+                   export: bool = True, clock: Clock = _untimed, shared: Shared | None = None,
+                   keys: bool = True) -> Result:
     """Run the pipeline; raises CompileError with every error found. `clock` is told
     each stage as it runs (library, morphset, parse, resolve, schedule, keys, avatar
-    load, bind, export); `shared` keeps the library and avatar for the next compile."""
+    load, bind, export); `shared` keeps the library and avatar for the next compile.
+    keys=False stops after schedule, where the last diagnostic of the input is found
+    (check, plot): keys were 55% of checking 8,000 unknown signs, and no one read them."""
     sources = sources if sources is not None else Sources()
     sources.add(file, text)
     shared = shared if shared is not None else Shared()
@@ -137,6 +140,8 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
     def keys_of(timeline: Timeline) -> Keyframes:
         with clock("keys"):
             return place_keys(timeline, key_options)
+    if not keys:
+        return Result(module, score, timeline, None, {}, None, tuple(diagnostics))
     if options.sample_fps:
         _sampling_within_budget(timeline, options.sample_fps)
     keyframes = keys_of(timeline)
@@ -183,6 +188,7 @@ def _sampling_within_budget(timeline: Timeline, fps: float) -> None:
 
 
 def compile_file(path: Path, options: Options = Options(), sources: Sources | None = None,
-                 export: bool = True, clock: Clock = _untimed, shared: Shared | None = None) -> Result:
+                 export: bool = True, clock: Clock = _untimed, shared: Shared | None = None,
+                 keys: bool = True) -> Result:
     """compile_source on a user's file, read once (E301, E302, E008 when it cannot be)."""
-    return compile_source(read_text(path), str(path), options, sources, export, clock, shared)
+    return compile_source(read_text(path), str(path), options, sources, export, clock, shared, keys)

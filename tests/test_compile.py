@@ -270,3 +270,19 @@ def test_no_process_trick_is_reachable_from_the_library_api():
         called = {ast.unparse(node.func) for top in tree.body if getattr(top, "name", None) not in own
                   for node in ast.walk(top) if isinstance(node, ast.Call)}
         assert not called & tricks, path
+
+
+@pytest.mark.parametrize("name", ["multi-info-about-surprise", "with-worry", "multi-iraq-war"])
+def test_stopping_after_schedule_reports_what_a_whole_compile_reports(name):
+    """check and plot stop after schedule (keys=False): the diagnostics must be the same
+    as a compile that places keys, and the score and curves too."""
+    text = (ROOT / "examples" / f"{name}.azee").read_text()
+    text += "big-threatening(hotx())\n"          # and a warning, so there is one to compare
+    whole = compile_source(text, f"{name}.azee", export=False)
+    lean = compile_source(text, f"{name}.azee", export=False, keys=False)
+    assert lean.keyframes is None and lean.glb is None and whole.keyframes.count > 0
+    assert [d.code for d in whole.diagnostics] == [d.code for d in lean.diagnostics]
+    assert len(lean.diagnostics) >= 1
+    assert [str(d) for d in whole.diagnostics] == [str(d) for d in lean.diagnostics]
+    assert sorted(whole.timeline.curves) == sorted(lean.timeline.curves)
+    assert whole.score.duration == lean.score.duration

@@ -150,7 +150,7 @@ def cmd_plot(args) -> int:
         return EXIT_OUTPUT
     sources = Sources()
     try:
-        result = compile_file(args.input, _scheduled(args), sources, export=False)
+        result = compile_file(args.input, _scheduled(args), sources, export=False, keys=False)
     except CompileError as exc:
         report.report(exc.diagnostics, sources)
         return EXIT_INPUT
@@ -181,7 +181,7 @@ def cmd_check(args) -> int:
 def _check_one(args, options: Options, shared: Shared, index: int, path: Path) -> tuple[int, list[str]]:
     sources = Sources()
     try:
-        result = compile_file(path, options, sources, export=False, shared=shared)
+        result = compile_file(path, options, sources, export=False, shared=shared, keys=False)
     except CompileError as exc:
         report.report(exc.diagnostics, sources)
         return EXIT_INPUT, []
