@@ -180,8 +180,9 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
 
 
 def _sampling_within_budget(timeline: Timeline, fps: float) -> None:
-    """E116 before --sample builds its keys: a row of samples per moving morph."""
-    samples = (timeline.duration * fps + 2) * max(1, len(timeline.curves))
+    """E116 before --sample builds its keys: a sample per frame where each morph is under
+    way (its track holds those; elsewhere it rests at 0), counted from the curves' spans."""
+    samples = sum(curve.frames_under_way(fps) for curve in timeline.curves.values())
     if samples > MAX_SAMPLES:
         raise CompileError(diag.too_many_samples(fps=fps, duration=timeline.duration, morphs=len(timeline.curves),
                                                  samples=samples, limit=MAX_SAMPLES))

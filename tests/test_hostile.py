@@ -718,3 +718,28 @@ def test_a_profile_at_its_size_limit_is_read_in_linear_time(tmp_path):
     done = azeec_process("compile", source(tmp_path), "--avatar", avatar, "--profile-file", profile, "-o",
                          tmp_path / "u.glb", text=True, timeout=60)
     assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.parametrize("fps", [30.0, 24.0, 120.0])
+def test_the_sampling_budget_counts_the_samples_the_tracks_hold(fps):
+    """E116's count for --sample is the frames where each morph is under way, from the
+    curves' spans alone: within a frame per stretch of what the tracks evaluate, and never
+    under it for a corrective (its bound is its scarcest factor)."""
+    import numpy as np
+
+    from azeec.compiler import compile_source
+    from azeec.pipeline.corrective import CorrectiveCurve
+    text = "".join(f"{rule}(hot())\n" for rule in ("big-threatening", "no-worries", "with-worry", "closer-look") * 5)
+    timeline = compile_source(text, "budget.azee", export=False, keys=False).timeline
+    frames = np.arange(int(np.floor(timeline.duration * fps + 1e-9)) + 1) / fps
+    frames = frames.astype(np.float32).astype(np.float64)
+    compared = 0
+    for morph, curve in timeline.curves.items():
+        held, counted = len(curve.support_at(frames)), curve.frames_under_way(fps)
+        if isinstance(curve, CorrectiveCurve):
+            assert counted >= held, morph
+        else:
+            assert abs(counted - held) <= len(curve._stretches[0]), (morph, counted, held)
+        compared += held > 0
+    assert compared >= 10
+    assert sum(c.frames_under_way(fps) for c in timeline.curves.values()) < (timeline.duration * fps) * len(timeline.curves) / 3

@@ -245,5 +245,7 @@ MAX_GAIN = 10.0
 # facial data in common use); every second of animation costs FPS keys per morph.
 MAX_SAMPLE_FPS = 1000.0
 
-# --sample: samples (keys x moving morphs) resampled at FPS (E116 beyond this budget).
-MAX_SAMPLES = 5_000_000
+# --sample: samples at FPS where a morph is under way (its track holds those; a sparse
+# accessor writes them), E116 beyond this budget. 100,000 rule applications at 30 fps make
+# about 17 million (bench/memory.py).
+MAX_SAMPLES = 20_000_000

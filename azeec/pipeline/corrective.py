@@ -69,6 +69,10 @@ class CorrectiveCurve:
             at = np.intersect1d(at, f.support_at(t), assume_unique=True)
         return at
 
+    def frames_under_way(self, fps: float) -> int:
+        """At most its scarcest factor's frames: the product is under way only where all are."""
+        return min(f.frames_under_way(fps) for f in self.factors)
+
     def may_leave_range(self) -> bool:
         return False
 

@@ -95,6 +95,15 @@ class MorphCurve:
         hi = np.searchsorted(t, ends + MARGIN, "right")
         return ranges(lo, hi)
 
+    def frames_under_way(self, fps: float) -> int:
+        """How many frames at `fps` support_at would hold (to within one a stretch: the
+        frames' float32 rounding), counted from the stretches alone: --sample's budget
+        (E116) is checked before any frame is made."""
+        starts, ends = self._stretches
+        first = np.ceil((starts - MARGIN) * fps - 1e-9)
+        last = np.floor((ends + MARGIN) * fps + 1e-9)
+        return int(np.maximum(0, last - np.maximum(first, 0) + 1).sum())
+
     @functools.cached_property
     def _stretches(self) -> tuple[np.ndarray, np.ndarray]:
         """Starts and ends of the stretches of time some contribution covers (touching
