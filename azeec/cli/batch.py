@@ -14,8 +14,6 @@ diagnostics; the standard output ends with a summary line (unless -q).
 """
 from __future__ import annotations
 
-import concurrent.futures
-import multiprocessing
 import os
 import signal
 import sys
@@ -184,6 +182,8 @@ def run(work, paths: list[Path], jobs: int, progress: bool) -> list[Done]:
 
 
 def _in_pool(work, paths: list[Path], workers: int, finished) -> None:
+    import concurrent.futures   # lazy, with multiprocessing: 10 ms of a one-file compile's start (-X importtime)
+    import multiprocessing
     context = multiprocessing.get_context("fork")
     with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker,
                                                 initargs=(work, "json" if report.as_json_lines() else "text",
@@ -240,7 +240,8 @@ def clock() -> float:
 def stop_workers() -> None:
     """A signal is ending azeec: each worker told to stop (it removes what it staged) and waited
     for, so no temporary file outlives this process; the bar cleared."""
-    children = multiprocessing.active_children()
+    multiprocessing = sys.modules.get("multiprocessing")    # never loaded: no worker was started
+    children = multiprocessing.active_children() if multiprocessing is not None else []
     for child in children:
         try:
             os.kill(child.pid, signal.SIGTERM)
