@@ -41,8 +41,10 @@ def test_a_compile_loads_what_it_uses_and_no_more(tmp_path):
     assert seen["code"] == 0 and (tmp_path / "one.glb").stat().st_size > 100_000
     modules = set(seen["modules"])
     assert {"numpy", "lark", "azeec.compiler", "azeec.gltf.export", "azeec.data.suggestions"} <= modules
-    # difflib: only a misspelt name needs it; pygltflib, matplotlib: tests and plots only
-    assert not modules & {"difflib", "pygltflib", "matplotlib", "azeec.language.fmt", "azeec.view.server"}
+    # difflib: only a misspelt name needs it; pygltflib, matplotlib: tests and plots only;
+    # multiprocessing: only -j with several files starts workers
+    assert not modules & {"difflib", "pygltflib", "matplotlib", "azeec.language.fmt", "azeec.view.server",
+                          "multiprocessing", "concurrent.futures"}
 
 
 def test_a_misspelt_name_loads_difflib_for_its_hint(tmp_path):
