@@ -484,6 +484,8 @@ def fsync_then_signal(fd):       # the signal arrives while the output is half w
     time.sleep(10)
     real_fsync(fd)
 os.fsync = fsync_then_signal
+# as a terminal leaves it: under nohup (or `&`) the signal arrives ignored, and azeec keeps it so
+signal.signal(signal.{name}, signal.SIG_DFL)
 sys.argv = ["azeec", "compile", {src!r}, "-o", {out!r}, "--emit-score", {score!r}]
 from azeec.cli.app import run
 run()
