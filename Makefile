@@ -88,15 +88,15 @@ examples: setup   ## compile every example into out/examples/*.glb
 sheet: $(VENV)/.render-installed   ## each rule's apex (neutral, front, three-quarter): out/sheet/RULE.png, overview.png, head-and-gaze.png
 	$(PY) tools/sheet.py --out $(OUT)/sheet
 
-bench: setup   ## benchmarks: latency, scaling, output size, the Blender route (out/bench/)
+bench: setup   ## benchmarks: latency, scaling, batch, memory, check, output size, the Blender route (out/bench/)
 	$(PY) bench/run_all.py
 
-# Issue 16: this checkout against the commit the house step starts from (BASE=3e8f45a), or any other.
-BASE ?= 3e8f45a
-bench-paired: setup   ## benches of BASE (default 3e8f45a) and this checkout, run alternately: out/bench/paired.json
+# This checkout against the commit issue 17 starts from (BASE=d8da26c), or any other.
+BASE ?= d8da26c
+bench-paired: setup   ## benches of BASE (default d8da26c) and this checkout, run alternately: out/bench/paired.json
 	$(PY) bench/paired.py --base $(BASE)
 
-same-bytes: setup   ## same stdout, stderr, exit code and files as BASE (default 3e8f45a) on every example, mode and diagnostic
+same-bytes: setup   ## same stdout, stderr, exit code and files as BASE (default d8da26c) on every example, mode and diagnostic
 	$(PY) bench/same_bytes.py --base $(BASE)
 
 fuzz: setup   ## a long fuzzing run (the test suite runs a short one): over 20,000 cases in all
