@@ -8,7 +8,6 @@ from __future__ import annotations
 import difflib
 import random
 import sys
-from pathlib import Path
 
 import pytest
 

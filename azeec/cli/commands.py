@@ -109,8 +109,7 @@ def _compile_one(args, options: Options, shared: Shared, found: list[Plan], comm
     try:
         write_all_atomic(outputs)
     except OSError as exc:
-        return fail(diag.cannot_write(path=shown(str(exc.filename or output)), why=exc.strerror or exc),
-                    EXIT_OUTPUT), []
+        return _write_failed(exc, output), []
     if single and not args.quiet:
         keys = result.keyframes
         also = f"; the score in {score}" if score is not None else ""
@@ -134,8 +133,13 @@ def _write_depfile(target: Path, entries: list[tuple[list[Path], list[str]]]) ->
     try:
         write_atomic(target, depfile.rules(entries).encode("utf-8", "surrogateescape"))
     except OSError as exc:
-        return fail(diag.cannot_write(path=shown(str(exc.filename or target)), why=exc.strerror or exc), EXIT_OUTPUT)
+        return _write_failed(exc, target)
     return EXIT_OK
+
+
+def _write_failed(exc: OSError, target: Path) -> int:
+    """E304 for a write that failed, naming the file the system names (one of several outputs)."""
+    return fail(diag.cannot_write(path=shown(str(exc.filename or target)), why=exc.strerror or exc), EXIT_OUTPUT)
 
 
 def cmd_plot(args) -> int:
