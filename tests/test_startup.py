@@ -10,6 +10,8 @@ import subprocess
 import sys
 import tomllib
 
+import pytest
+
 from conftest import ROOT
 
 # Runs `python -m azeec ARGS` in this interpreter and, as azeec ends the process, prints
@@ -23,7 +25,10 @@ def report(code):
     end(code)
 os._exit = report
 sys.argv = ["azeec", *sys.argv[1:]]
-runpy.run_module("azeec", run_name="__main__")
+try:
+    runpy.run_module("azeec", run_name="__main__")
+except SystemExit as exc:     # argparse's --version, --help and usage errors
+    report(exc.code)
 """
 
 
@@ -45,6 +50,28 @@ def test_a_compile_loads_what_it_uses_and_no_more(tmp_path):
     # multiprocessing: only -j with several files starts workers
     assert not modules & {"difflib", "pygltflib", "matplotlib", "azeec.language.fmt", "azeec.view.server",
                           "multiprocessing", "concurrent.futures"}
+
+
+@pytest.mark.parametrize("args, code", [(["--version"], 0), (["compile", "--help"], 0), ([], 2),
+                                        (["compile", "--rest", "soon", "u.azee"], 2)])
+def test_version_help_and_usage_errors_answer_without_loading_the_pipeline(tmp_path, args, code):
+    """They need argparse only: the pipeline's imports were 110 ms of `azeec --version`."""
+    seen = _run(tmp_path, *args)
+    assert seen["code"] == code
+    modules = set(seen["modules"])
+    assert "azeec.cli.parser" in modules
+    assert not modules & {"numpy", "lark", "azeec.compiler", "azeec.cli.commands", "azeec.pipeline.schedule"}
+
+
+def test_python_starts_in_the_checkouts_venv_without_an_import_hook():
+    """`make setup` installs azeec editable as a path in a .pth file: setuptools' import hook
+    for a flat layout (its finder module, pathlib, importlib.util, urllib) cost every start of
+    the venv 11 ms, `python -c pass` 21 ms against 10 ms."""
+    probe = "import sys; started = sorted(sys.modules); import azeec, json; print(json.dumps([azeec.__file__, started]))"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, cwd="/")
+    where, started = json.loads(done.stdout)
+    assert where == str(ROOT / "azeec" / "__init__.py")
+    assert not [m for m in started if "editable" in m or m in ("pathlib", "importlib.util", "urllib.parse")]
 
 
 def test_a_misspelt_name_loads_difflib_for_its_hint(tmp_path):

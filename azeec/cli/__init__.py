@@ -3,7 +3,7 @@ morphs, avatar-check, fmt, view) through azeec.compiler, renders diagnostics and
 them to exit codes; plot draws a compile's curves with matplotlib.
 
 `run` is the `azeec` command's entry point. Two settings must come before the pipeline
-is imported, so app (which imports it) loads only after them.
+is imported, so app (which imports it to run a command) loads only after them.
 """
 from __future__ import annotations
 

@@ -18,7 +18,6 @@ from azeec.base.limits import run_deep
 from azeec.base.output import cleanup
 from azeec.cli import report
 from azeec.cli import batch
-from azeec.cli.commands import COMMANDS, cmd_view
 from azeec.cli.report import EXIT_OK, EXIT_OUTPUT, EXIT_USAGE
 from azeec.cli.parser import build_parser, json_requested, parse
 
@@ -98,6 +97,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     report.use(getattr(args, "diagnostics", "text"))
+    # lazy: the commands import the pipeline (numpy, lark, every stage: ~110 ms of a 150 ms
+    # start), which `--version`, `--help` and a usage error do without
+    from azeec.cli.commands import COMMANDS, cmd_view
     try:
         if args.command == "view":   # it serves until Ctrl-C, which only the main thread receives
             return cmd_view(args)
