@@ -30,7 +30,7 @@ from azeec.pipeline.schedule import DEFAULT_COMBINE, Timeline, schedule
 from azeec.pipeline.score import Score
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Options:
     notation: str = "auto"
     rest: float = 0.5                 # seconds of neutral face around the utterances
@@ -47,7 +47,7 @@ class Options:
     blinks: bool = False              # a natural blink between each two utterances (--blinks)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Result:
     """What each stage handed the next, and every warning on the way."""
     module: Module                      # parse: the utterances as written

@@ -4,6 +4,8 @@ settles numpy's BLAS threads before numpy loads; a module a compile has no use f
 that measurably costs a start) is not imported on its way."""
 from __future__ import annotations
 
+import dataclasses
+import importlib
 import json
 import os
 import subprocess
@@ -72,6 +74,30 @@ def test_python_starts_in_the_checkouts_venv_without_an_import_hook():
     where, started = json.loads(done.stdout)
     assert where == str(ROOT / "azeec" / "__init__.py")
     assert not [m for m in started if "editable" in m or m in ("pathlib", "importlib.util", "urllib.parse")]
+
+
+# The data classes whose value equality something uses (a `==`, `in`, a dict key), and those
+# whose repr is shown; every other one a compile loads is compared by identity and has no
+# generated repr (eq=False, repr=False): Python 3.11 builds each generated method with exec,
+# about 65 us each, and the 89 classes on a compile's way had 505 of them, 40 ms of a start.
+COMPARED = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic", "azeec.data.combine.Combine",
+            "azeec.data.motions.MotionTemplate", "azeec.pipeline.score.Block", "azeec.pipeline.ramps.Ramp",
+            "azeec.pipeline.ramps.Envelope", "azeec.pipeline.ramps.Contribution"}
+SHOWN = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic"}
+
+
+def test_the_data_classes_a_compile_loads_generate_only_the_methods_it_uses(tmp_path):
+    src = tmp_path / "one.azee"
+    src.write_text("big-threatening(hot())\n")
+    seen = _run(tmp_path, "compile", src, "-o", tmp_path / "one.glb")
+    assert seen["code"] == 0
+    classes = {f"{m}.{name}": c for m in seen["modules"] if m.startswith("azeec")
+               for name, c in vars(importlib.import_module(m)).items()
+               if dataclasses.is_dataclass(c) and isinstance(c, type) and c.__module__ == m}
+    assert len(classes) > 80 and COMPARED | SHOWN <= set(classes)
+    compared = {name for name, c in classes.items() if c.__dataclass_params__.eq}
+    shown = {name for name, c in classes.items() if c.__dataclass_params__.repr}
+    assert (compared, shown) == (COMPARED, SHOWN)
 
 
 def test_a_misspelt_name_loads_difflib_for_its_hint(tmp_path):

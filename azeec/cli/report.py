@@ -19,7 +19,7 @@ WORST_FIRST = (EXIT_INTERNAL, EXIT_OUTPUT, EXIT_USAGE, EXIT_INPUT, EXIT_OK)   # 
 _format = {"json": False}
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class Held:
     """One file's output in a batch: its standard error and output lines, and its counts."""
     input: str

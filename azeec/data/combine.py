@@ -17,7 +17,7 @@ DEFAULT_POLICY = "sum"      # the seed's weighted sum, for a morph in no group a
 DEFAULT_PRIORITY = 0.0      # a rule [priority] does not name
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Combine:
     """The policies of one combination file."""
     default: str = DEFAULT_POLICY

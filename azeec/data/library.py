@@ -30,7 +30,7 @@ from azeec.base.resources import data, data_files
 __all__ = ["DEFAULT_SIGN_DURATION", "Library", "Rule", "Sign", "load_library"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Sign:
     """A lexical sign of the lexicon: its gloss and how long it lasts."""
     gloss: str
@@ -39,7 +39,7 @@ class Sign:
     meaning: str = ""
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class Library:
     """Everything a compile is given to expand: rules, signs, motions, policies."""
     rules: dict[str, Rule] = field(default_factory=dict)

@@ -17,7 +17,7 @@ KINDS = ("envelope", "bell", "oscillate", "alternate")
 EASES = ("linear", "cubic", "sine", "quintic")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class MotionTemplate:
     """How a face block's morphs move; every field defaults as the file's comment says."""
     kind: str = "envelope"     # envelope | bell | oscillate | alternate

@@ -28,7 +28,7 @@ from azeec.data.profiles import (APPROX, EXACT, MISSING, RANK, Profile, Symbol, 
                                  facs_other_symbols, load_profile_file, shipped_texts)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Resolved:
     """A profile's entry for a morph, as this avatar's targets can play it."""
     quality: str
@@ -36,7 +36,7 @@ class Resolved:
     note: str = ""
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class NodePlan:
     """The profile chosen for one mesh node, and the targets it binds there."""
     node: int
@@ -49,7 +49,7 @@ class NodePlan:
     scores: dict[str, int] = field(default_factory=dict)
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class Cover:
     """How one AZee morph is played on this avatar, for `azeec avatar-check`."""
     morph: str
@@ -59,7 +59,7 @@ class Cover:
     note: str = ""
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class Plan:
     """The avatar's morph plan: what plays each morph, node by node."""
     nodes: list[NodePlan]

@@ -25,7 +25,7 @@ from azeec.gltf import container, safety
 BUILTIN = "makehuman-bust.glb"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class MorphTarget:
     """A node whose mesh has morph targets, and the targets' names in order."""
     node: int
@@ -33,7 +33,7 @@ class MorphTarget:
     names: tuple[str, ...]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Avatar:
     """What the gltf stage hands export: the avatar's Document (as its two fields) and the
     morph targets and VRM expressions found in it."""

@@ -31,7 +31,7 @@ def f32(t: float) -> float:
     return float(np.float32(t))
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class BlockMotion:
     """A face block's ramps per morph, in time order, onset first."""
     block: Block

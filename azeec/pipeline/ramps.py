@@ -38,7 +38,7 @@ EASE_CODES = {name: i for i, name in enumerate(EASES)}
 POLYNOMIAL_EASES = ("linear", "cubic")   # a cubic Hermite segment reproduces these exactly
 
 
-@dataclass(slots=True)
+@dataclass(slots=True, repr=False)
 class Ramp:
     t0: float
     t1: float
@@ -55,7 +55,7 @@ class Ramp:
         return value, slope
 
 
-@dataclass(slots=True)
+@dataclass(slots=True, repr=False)
 class Envelope:
     """Ramps in time order; the value holds between them, and is neutral (0)
     before the first and after the last (every motion starts and ends there)."""
@@ -100,7 +100,7 @@ class Envelope:
         return widen(t, self.eval_slice, side)
 
 
-@dataclass(slots=True)
+@dataclass(slots=True, repr=False)
 class Contribution:
     """One rule's say on one morph: its envelope and where it came from."""
     envelope: Envelope

@@ -33,7 +33,7 @@ DEFAULT_LINK_GAP = 0.4
 DEFAULT_COMBINE = "templates/combine.toml"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Timeline:
     """The scheduled animation: one curve per morph that moves."""
     duration: float

@@ -12,7 +12,7 @@ from azeec.base.diagnostics import Diagnostic, Span
 from azeec.data.constraints import ManualConstraint, MorphConstraint, Motion
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Block:
     kind: str                 # "face" | "sign" | "hold" | "manual"
     label: str                # AZee block name, child.parent, e.g. "MOUTH" or "hot.SIG"
@@ -33,7 +33,7 @@ class Block:
         return self.end - self.start
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Score:
     blocks: tuple[Block, ...]
     duration: float
