@@ -76,14 +76,19 @@ def test_python_starts_in_the_checkouts_venv_without_an_import_hook():
     assert not [m for m in started if "editable" in m or m in ("pathlib", "importlib.util", "urllib.parse")]
 
 
-# The data classes whose value equality something uses (a `==`, `in`, a dict key), and those
-# whose repr is shown; every other one a compile loads is compared by identity and has no
-# generated repr (eq=False, repr=False): Python 3.11 builds each generated method with exec,
-# about 65 us each, and the 89 classes on a compile's way had 505 of them, 40 ms of a start.
+# The data classes whose value equality something uses (a `==`, `in`, a dict key), those whose
+# repr is shown, and those frozen: the results docs/architecture.md calls frozen, and the
+# compared ones (a hash needs it). Every other class a compile loads is a plain data class,
+# compared by identity, without a generated repr: Python 3.11 builds each generated method
+# with exec (~65 us each), and the 89 classes on a compile's way had 505 of them, ~40 ms of
+# a start; now 126.
 COMPARED = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic", "azeec.data.combine.Combine",
             "azeec.data.motions.MotionTemplate", "azeec.pipeline.score.Block", "azeec.pipeline.ramps.Ramp",
             "azeec.pipeline.ramps.Envelope", "azeec.pipeline.ramps.Contribution"}
 SHOWN = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic"}
+FROZEN = (COMPARED - {"azeec.pipeline.ramps.Ramp", "azeec.pipeline.ramps.Envelope", "azeec.pipeline.ramps.Contribution"}
+          | {"azeec.compiler.Options", "azeec.compiler.Result", "azeec.pipeline.schedule.Timeline",
+             "azeec.gltf.avatar.Avatar"})
 
 
 def test_the_data_classes_a_compile_loads_generate_only_the_methods_it_uses(tmp_path):
@@ -94,10 +99,10 @@ def test_the_data_classes_a_compile_loads_generate_only_the_methods_it_uses(tmp_
     classes = {f"{m}.{name}": c for m in seen["modules"] if m.startswith("azeec")
                for name, c in vars(importlib.import_module(m)).items()
                if dataclasses.is_dataclass(c) and isinstance(c, type) and c.__module__ == m}
-    assert len(classes) > 80 and COMPARED | SHOWN <= set(classes)
-    compared = {name for name, c in classes.items() if c.__dataclass_params__.eq}
-    shown = {name for name, c in classes.items() if c.__dataclass_params__.repr}
-    assert (compared, shown) == (COMPARED, SHOWN)
+    assert len(classes) > 80 and COMPARED | SHOWN | FROZEN <= set(classes)
+    made = {kind: {name for name, c in classes.items() if getattr(c.__dataclass_params__, kind)}
+            for kind in ("eq", "repr", "frozen")}
+    assert made == {"eq": COMPARED, "repr": SHOWN, "frozen": FROZEN}
 
 
 def test_a_misspelt_name_loads_difflib_for_its_hint(tmp_path):

@@ -33,7 +33,7 @@ _STOP_WAIT_S = 5.0   # how long a worker may take to remove what it staged, once
 _GRACE_S = 0.5       # a worker gone: how long azeec's own signal handler may take to run first
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Done:
     """One job's outcome, as a worker hands it back."""
     index: int

@@ -18,7 +18,7 @@ from azeec.base.output import names_folder, output_path, refusal
 from azeec.cli.report import EXIT_USAGE, fail
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Plan:
     """One input's outputs."""
     input: Path

@@ -30,7 +30,7 @@ from azeec.base.resources import data, data_files
 __all__ = ["DEFAULT_SIGN_DURATION", "Library", "Rule", "Sign", "load_library"]
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Sign:
     """A lexical sign of the lexicon: its gloss and how long it lasts."""
     gloss: str

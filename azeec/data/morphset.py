@@ -15,7 +15,7 @@ from azeec.base.resources import data
 from azeec.data.suggestions import nearest
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Morph:
     """One facial morph of the set: its id, region, side, AU and range."""
     id: str
@@ -29,14 +29,14 @@ class Morph:
     high: float = 1.0
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Corrective:
     """A combination shape (morphsets/correctives.toml), driven at the product of its AUs' weights."""
     name: str
     aus: tuple[str, ...]
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class MorphSet:
     """The named morphs a rule may constrain, their aliases and correctives."""
     name: str

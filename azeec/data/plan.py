@@ -28,7 +28,7 @@ from azeec.data.profiles import (APPROX, EXACT, MISSING, RANK, Profile, Symbol, 
                                  facs_other_symbols, load_profile_file, shipped_texts)
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Resolved:
     """A profile's entry for a morph, as this avatar's targets can play it."""
     quality: str

@@ -38,7 +38,7 @@ def fold(name: str) -> str:
     return re.sub(r"[^0-9a-z]", "", name.lower())
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Entry:
     """One way a profile moves an AZee morph: its targets and their gains."""
     quality: str                      # exact | approx

@@ -25,7 +25,7 @@ from azeec.gltf import container, safety
 BUILTIN = "makehuman-bust.glb"
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class MorphTarget:
     """A node whose mesh has morph targets, and the targets' names in order."""
     node: int

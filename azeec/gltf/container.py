@@ -39,7 +39,7 @@ MIME_BY_SUFFIX = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpe
 URI_HINT = "keep buffers and images next to the .gltf, or pack it as a .glb"
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Document:
     """A glTF document as its file holds it: the JSON (every property kept, unknown ones
     too) with all buffers and images gathered into buffer 0, and that buffer's bytes."""

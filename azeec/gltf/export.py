@@ -30,7 +30,7 @@ from azeec.pipeline.keys import Keyframes
 GENERATOR = f"azeec {__version__}"
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Binding:
     """Which output column drives which morph target of a node (with a gain)."""
     target: MorphTarget

@@ -16,38 +16,38 @@ from dataclasses import dataclass, field, fields
 from azeec.base.diagnostics import Span
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Node:
     """Every syntax node knows where it was written, for diagnostics."""
     span: Span
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Number(Node):
     """A number, with its text as written (fmt prints it back unchanged)."""
     value: float
     text: str
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class String(Node):
     """A string literal, `"..."`."""
     value: str
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Symbol(Node):
     """A quoted name, `'smile`: a morph id, a block label, a parameter, a spec."""
     name: str
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Ref(Node):
     """`^name`: a parameter of the enclosing rule or a named signing-space point."""
     name: str
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Bone(Node):
     """`!index L 2`, `!index(L, 2)`: a skeleton bone with its side and phalanx
     (manual articulation; carried, not animated)."""
@@ -55,20 +55,20 @@ class Bone(Node):
     args: tuple["Arg", ...] = ()
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Site(Node):
     """`@FH`, `@I_TIP(s)`: a body site, with its side (carried, not animated)."""
     name: str
     args: tuple["Arg", ...] = ()
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Atom(Node):
     """`.nb-5`: a dotted atom."""
     name: str
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Arg:
     """One argument: positional when `name` is None."""
     name: str | None
@@ -76,7 +76,7 @@ class Arg:
     span: Span
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Apply(Node):
     """A rule, sign or native operator applied to its arguments. `span` is the name;
     `closes_at` (line, column) is just past the closing parenthesis, when written."""
@@ -88,7 +88,7 @@ class Apply(Node):
 Expr = Number | String | Symbol | Ref | Bone | Site | Atom | Apply
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Definition:
     """`name` followed by `azop ...` in a template file."""
     name: str
@@ -97,7 +97,7 @@ class Definition:
     doc: str
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Module:
     """A parsed file: its top-level utterances (or definitions, for templates)."""
     file: str

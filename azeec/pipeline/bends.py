@@ -169,7 +169,7 @@ def _bisect(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return 0.5 * (lo + hi)
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Bend:
     """Where one curve bends: the intervals (rows), its f'' at each grid point there
     (signed, per second squared), and how far f'' may stray from the lines between grid

@@ -10,7 +10,7 @@ from azeec.pipeline.curves import MorphCurve
 from azeec.pipeline.ramps import Contribution, back_in_order, in_order, sorted_unique
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class CorrectiveCurve:
     """A combination shape's weight: the product of its AUs' final (combined, clamped)
     curves, as FACS-based rigs drive correctives (docs/avatar.md). It offers a

@@ -20,7 +20,7 @@ from azeec.pipeline.ramps import POLYNOMIAL_EASES, Contribution, back_in_order, 
 from azeec.pipeline.tolerances import EPS, MARGIN, ROUNDING
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class MorphCurve:
     morph: str
     own: tuple[Contribution, ...]

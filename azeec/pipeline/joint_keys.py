@@ -13,7 +13,7 @@ from azeec.pipeline.keys import MAX_DEPTH, PROBES, ROTATION_TOLERANCE, KeyOption
 from azeec.pipeline.ramps import sorted_unique
 from azeec.pipeline.schedule import Timeline
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class RotationKeys:
     """One bone's LINEAR keys: times and its rotation (x, y, z, w) in the avatar's axes."""
     bone: str

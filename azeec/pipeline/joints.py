@@ -29,7 +29,7 @@ AXES = ("yaw", "pitch", "roll")
 BONES = ("head", "neck", "eye")
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Channel:
     id: str          # "head.yaw"
     bone: str        # head | neck | eye
@@ -37,7 +37,7 @@ class Channel:
     range: float     # degrees either way
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class JointTable:
     channels: dict[str, Channel]
     au: dict[str, dict[str, float]]                 # AU51 -> {channel: degrees per unit weight}
@@ -176,7 +176,7 @@ def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(2.0 * np.arccos(dot))
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Joint:
     """A node a bone turns: its index, its share of the bone's rotation, and its rest frame."""
     node: int
@@ -186,7 +186,7 @@ class Joint:
     parent_rest: np.ndarray   # (4,) its parent's rotation in the avatar's axes at rest
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Rig:
     """The joints an avatar's head, neck and eyes turn, and how they were found."""
     name: str | None                 # builtin | vrm | mixamo | rpm | the profile file's name | None

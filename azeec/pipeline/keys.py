@@ -36,7 +36,7 @@ MAX_DEPTH = 12
 PROBES = np.linspace(0.0, 1.0, 9)[1:-1]
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class KeyOptions:
     """How keys are placed: the one value the compiler hands to keys (--interpolation,
     --sample) and the tolerances, with their defaults."""
@@ -51,7 +51,7 @@ def _f32(t: float) -> float:
     return float(np.float32(t))
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class CurveKeys:
     """One curve's own keys: where its Hermite segments follow it within tolerance."""
     times: np.ndarray        # (k,) sorted, float32-exact seconds

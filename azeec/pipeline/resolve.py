@@ -27,14 +27,14 @@ from azeec.pipeline.timing import EMPTY, Fragment, Placed, check_times, laid_out
 from azeec.pipeline.wording import atom_hint, described, written
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Bound:
     """A value bound to a parameter, with the node it came from."""
     value: object
     node: object
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class _Context:
     rule: str
     origin: Span

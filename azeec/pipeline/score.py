@@ -33,7 +33,7 @@ class Block:
         return self.end - self.start
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Score:
     blocks: tuple[Block, ...]
     duration: float

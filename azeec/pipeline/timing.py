@@ -16,7 +16,7 @@ from azeec.data import nodes as n
 from azeec.pipeline.score import Block
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Fragment:
     """A score under construction: blocks in local time and their extent. Its pieces are
     blocks and parts placed by a sync or a series (`Placed`): moving a part wraps it, and
@@ -27,7 +27,7 @@ class Fragment:
     count: int = 0          # blocks in it, placed parts' included
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Placed:
     """A part of a sync or series: its fragment, the move that places it, its label."""
     fragment: Fragment

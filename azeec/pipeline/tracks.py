@@ -17,7 +17,7 @@ PARTS = {"LINEAR": ("values",), "CUBICSPLINE": ("in_tangents", "values", "out_ta
 INDEX = np.int32        # a track's key indices: keys stay far below 2^31 (MAX_DURATION at float32 steps)
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Track:
     """One morph's keys away from rest: sorted key indices and what the morph has there."""
     at: np.ndarray                          # (n,) INDEX, increasing
@@ -56,7 +56,7 @@ def linear_track(curve, t: np.ndarray) -> Track:
     return track(at, values)
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Keyframes:
     interpolation: str            # "CUBICSPLINE" | "LINEAR"
     morphs: tuple[str, ...]

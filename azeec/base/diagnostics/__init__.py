@@ -34,7 +34,7 @@ class Span:
         return f"{self.file}:{self.line}:{self.column}"
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Label:
     """A secondary place of a diagnostic and what it is there: "first given here".
     Text shows it under the quoted line, as rustc does; JSON lists it with the primary span."""
@@ -63,7 +63,7 @@ class Diagnostic:
         return self.severity in (Severity.ERROR, Severity.INTERNAL)
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Code:
     """One diagnostic code: what docs/diagnostics.md lists under its heading."""
 
@@ -72,7 +72,7 @@ class Code:
     title: str
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@dataclass(eq=False, repr=False)
 class Message:
     """One wording of a code, built from named fields: `unknown rule {name}`.
     Called with a span and the fields, it is the Diagnostic; a hint that depends on
