@@ -4,8 +4,13 @@ line. Not a test module."""
 import time
 
 T0 = time.perf_counter()
+import gc  # noqa: E402
 import sys  # noqa: E402
 
+from azeec.cli import one_thread_per_library  # noqa: E402
+
+one_thread_per_library()   # as the `azeec` command starts (azeec.cli.run): one BLAS thread, no collector
+gc.disable()
 times = {}
 mark = T0
 
@@ -19,9 +24,9 @@ def lap(name):
 
 import azeec.cli.app  # noqa: E402,F401  (what the `azeec` script loads before any command)
 lap("imports: azeec.cli.app")
-import azeec.compiler, azeec.data.library, azeec.data.morphset, azeec.language.parse, azeec.pipeline.resolve  # noqa: E401,E402
+import azeec.cli.commands, azeec.compiler, azeec.data.library, azeec.data.morphset, azeec.language.parse, azeec.pipeline.resolve  # noqa: E401,E402
 import azeec.pipeline.keys, azeec.pipeline.schedule, azeec.gltf.avatar, azeec.gltf.export, azeec.base.output  # noqa: E401,E402
-lap("imports: stage modules (+ numpy, lark, ...)")
+lap("imports: the commands and stages (+ numpy, lark, ...)")
 import json  # noqa: E402
 from pathlib import Path  # noqa: E402
 

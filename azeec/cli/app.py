@@ -97,8 +97,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     report.use(getattr(args, "diagnostics", "text"))
-    # lazy: the commands import the pipeline (numpy, lark, every stage: ~110 ms of a 150 ms
-    # start), which `--version`, `--help` and a usage error do without
+    # lazy: the commands bring in the pipeline (numpy, lark, every stage), which `--version`,
+    # `--help` and a usage error do without: `azeec --version` 167 -> 52 ms (paired runs)
     from azeec.cli.commands import COMMANDS, cmd_view
     try:
         if args.command == "view":   # it serves until Ctrl-C, which only the main thread receives
