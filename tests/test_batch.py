@@ -239,6 +239,45 @@ def test_a_depfile_lists_every_file_the_compile_read(tmp_path):
     assert bad.returncode == 1 and not (tmp_path / "nope.d").exists()
 
 
+def test_an_input_list_names_the_files_to_compile_one_per_line_or_nul_separated(tmp_path):
+    inputs = corpus(tmp_path / "src", ["peacefully", "with-worry", "closer-look"])
+    odd = tmp_path / "src" / "-odd name.azee"             # a leading dash and a space: still an input
+    shutil.copy(inputs[0], odd)
+    rel = [str(p.relative_to(tmp_path)) for p in [*inputs, odd]]
+    (tmp_path / "lines.txt").write_text("\n".join([rel[0], "", *rel[1:]]) + "\n")
+    (tmp_path / "nul.list").write_bytes(b"\0".join(os.fsencode(r) for r in rel))
+    for listing in ("lines.txt", "nul.list"):
+        out = tmp_path / listing.replace(".", "-")
+        out.mkdir()
+        done = run_cli("compile", f"@{listing}", "-d", out.name, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+        assert summary(done.stdout)[:3] == (4, 4, 0)
+        assert sorted(p.name for p in out.iterdir()) == sorted(f"{Path(r).stem}.glb" for r in rel)
+        for r in rel:
+            single = run_cli("compile", f"./{r}", "-o", "one.glb", cwd=tmp_path)
+            assert single.returncode == 0, single.stderr
+            assert (out / f"{Path(r).stem}.glb").read_bytes() == (tmp_path / "one.glb").read_bytes()
+    done = run_cli("check", "@lines.txt", "--diagnostics", "json", cwd=tmp_path)
+    assert done.returncode == 0 and summary(done.stdout)[:3] == (4, 4, 0), done.stderr
+
+
+def test_an_input_list_that_cannot_be_used_stops_the_run_with_a_usage_error(tmp_path):
+    (tmp_path / "empty.txt").write_text("\n\n")
+    (tmp_path / "one.txt").write_text("a.azee\n")
+    (tmp_path / "a.azee").write_text("big-threatening(hot())\n")
+    missing = run_cli("compile", "@nope.txt", cwd=tmp_path)
+    assert missing.returncode == 2
+    assert "error[E301]: cannot read input list nope.txt: No such file or directory" in missing.stderr
+    empty = run_cli("check", "@empty.txt", cwd=tmp_path)
+    assert empty.returncode == 2 and "no input files: @empty.txt names none" in empty.stderr
+    over = run_cli("compile", "@one.txt", "-o", "one.txt", cwd=tmp_path)     # the list is an input too
+    assert over.returncode == 2 and "refusing to write over an input file: one.txt" in over.stderr
+    assert (tmp_path / "one.txt").read_text() == "a.azee\n"
+    value = run_cli("compile", "a.azee", "--name", "@take", "-o", "x.glb", cwd=tmp_path)   # an option's value is kept
+    assert value.returncode == 0, value.stderr
+    assert b'"@take"' in (tmp_path / "x.glb").read_bytes()[:200_000]
+
+
 def test_md_writes_a_depfile_beside_each_output_and_depfile_one_for_a_batch(tmp_path):
     inputs = corpus(tmp_path / "src", ["peacefully", "with-worry"])
     (tmp_path / "r.rules.azee").write_text(RULES)

@@ -38,8 +38,10 @@ class Plan:
 
 
 def common_inputs(args) -> list[Path]:
-    """The files every input's compile reads besides itself."""
-    return [*args.lexicon, *args.rules, *(p for p in (args.avatar, args.combine, args.profile_file) if p)]
+    """The files every input's compile reads besides itself (and the @LIST files that named the
+    inputs: no output may replace one either)."""
+    return [*args.lexicon, *args.rules, *(p for p in (args.avatar, args.combine, args.profile_file) if p),
+            *getattr(args, "lists", ())]
 
 
 def plans(args) -> list[Plan] | int:

@@ -3,13 +3,15 @@ checks of option values (a usage error, exit 2, before anything is read)."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 from azeec import __version__
+from azeec.base.diagnostics import CompileError
 from azeec.base.diagnostics import codes as diag
 from azeec.base.diagnostics.render import FORMATS, as_json
-from azeec.base.limits import MAX_SAMPLE_FPS
+from azeec.base.limits import MAX_FILE_BYTES, MAX_SAMPLE_FPS, read_input
 from azeec.cli import report
 
 EPILOG = ("Exit codes: 0 ok (warnings allowed), 1 errors in the input, 2 usage, 3 output not written,\n"
@@ -30,14 +32,44 @@ class Parser(argparse.ArgumentParser):
 
 def parse(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
     """parse_args, except that the inputs of `compile` and `check` may come after options too
-    (`azeec compile a.azee -d out b.azee`): argparse takes one run of them only."""
+    (`azeec compile a.azee -d out b.azee`): argparse takes one run of them only; and that an
+    input `@LIST` stands for the files LIST names (`with_lists`)."""
     args, extra = parser.parse_known_args(argv)
     inputs = getattr(args, "input", None) if args.command == "compile" else getattr(args, "inputs", None)
     if extra and isinstance(inputs, list) and not any(a.startswith("-") for a in extra):
         inputs.extend(Path(a) for a in extra)
     elif extra:
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.lists = []
+    if isinstance(inputs, list):
+        inputs[:], args.lists = with_lists(inputs)
+        if not inputs:
+            parser.error(f"no input files: {', '.join(f'@{p}' for p in args.lists)} names none")
     return args
+
+
+def with_lists(inputs: list[Path]) -> tuple[list[Path], list[Path]]:
+    """`azeec compile @LIST` (and `check`): each input `@LIST` is replaced by the files LIST
+    names, one per line (blank lines skipped) or, if it holds a NUL byte, one per NUL-separated
+    field (as `find -print0` writes), so a corpus of any size or any file names needs no shell
+    expansion. Lists do not nest; `./@x.azee` is a file whose name starts with @. A list that
+    cannot be read is a usage error (exit 2) before anything runs. Returns the inputs and the lists."""
+    out, lists = [], []
+    for given in inputs:
+        name = str(given)
+        if not name.startswith("@") or name == "@":
+            out.append(given)
+            continue
+        try:
+            data = read_input(name[1:], MAX_FILE_BYTES, "input list")
+        except CompileError as error:
+            for diagnostic in error.diagnostics:
+                report.fail(diagnostic, 2)
+            raise SystemExit(2) from None
+        names = data.split(b"\0") if b"\0" in data else data.splitlines()
+        out += [Path(os.fsdecode(n)) for n in names if n.strip()]
+        lists.append(Path(name[1:]))
+    return out, lists
 
 
 def json_requested(argv: list[str]) -> bool:
@@ -149,7 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("compile", help="compile .azee files to .glb animations")
     p.add_argument("input", type=Path, nargs="+", help="one or more .azee files; each is compiled on its own, and "
-                   "one file's errors do not stop the others")
+                   "one file's errors do not stop the others. @LIST: the files LIST names, one per line "
+                   "(or NUL-separated, as find -print0 writes)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("-o", "--output", metavar="OUT", help="output .glb, or .gltf for one JSON file with the "
                        "buffer embedded; a folder (existing, or ending in /) gets <input name>.glb (default: beside "
@@ -188,7 +221,8 @@ def build_parser() -> argparse.ArgumentParser:
     source_options(p)
 
     p = command("check", help="report diagnostics only")
-    p.add_argument("inputs", type=Path, nargs="+")
+    p.add_argument("inputs", type=Path, nargs="+", help="one or more .azee files, or @LIST: the files LIST "
+                   "names, one per line (or NUL-separated)")
     batch_options(p, "check")
     schedule_options(p)
     source_options(p)
