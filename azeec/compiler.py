@@ -96,12 +96,13 @@ def _untimed(stage: str) -> AbstractContextManager:
 
 def compile_source(text: str, file: str, options: Options = Options(), sources: Sources | None = None,
                    export: bool = True, clock: Clock = _untimed, shared: Shared | None = None,
-                   keys: bool = True) -> Result:
+                   keys: bool = True, correctives: bool = True) -> Result:
     """Run the pipeline; raises CompileError with every error found. `clock` is told
     each stage as it runs (library, morphset, parse, resolve, schedule, keys, avatar
     load, bind, export); `shared` keeps the library and avatar for the next compile.
     keys=False stops after schedule, where the last diagnostic of the input is found
-    (check, plot): keys were 55% of checking 8,000 unknown signs, and no one read them."""
+    (check, plot): keys were 55% of checking 8,000 unknown signs, and no one read them;
+    correctives=False (check) schedules no corrective curves, which report nothing."""
     sources = sources if sources is not None else Sources()
     sources.add(file, text)
     shared = shared if shared is not None else Shared()
@@ -132,7 +133,7 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
 
     combine_file = str(options.combine) if options.combine is not None else DEFAULT_COMBINE
     with clock("schedule"):
-        timeline = schedule(score, library, morphset, options.link_gap, combine_file)
+        timeline = schedule(score, library, morphset, options.link_gap, combine_file, correctives)
     diagnostics += timeline.diagnostics
 
     key_options = KeyOptions(options.interpolation, options.sample_fps)
@@ -190,6 +191,6 @@ def _sampling_within_budget(timeline: Timeline, fps: float) -> None:
 
 def compile_file(path: Path, options: Options = Options(), sources: Sources | None = None,
                  export: bool = True, clock: Clock = _untimed, shared: Shared | None = None,
-                 keys: bool = True) -> Result:
+                 keys: bool = True, correctives: bool = True) -> Result:
     """compile_source on a user's file, read once (E301, E302, E008 when it cannot be)."""
-    return compile_source(read_text(path), str(path), options, sources, export, clock, shared, keys)
+    return compile_source(read_text(path), str(path), options, sources, export, clock, shared, keys, correctives)

@@ -8,6 +8,7 @@ import pytest
 
 import jsbridge
 from azeec.compiler import compile_source
+from azeec.pipeline.corrective import CorrectiveCurve
 from azeec.pipeline.keys import LINEAR_TOLERANCE
 from azeec.data.morphset import load_morphset
 from conftest import ROOT
@@ -286,3 +287,7 @@ def test_stopping_after_schedule_reports_what_a_whole_compile_reports(name):
     assert [str(d) for d in whole.diagnostics] == [str(d) for d in lean.diagnostics]
     assert sorted(whole.timeline.curves) == sorted(lean.timeline.curves)
     assert whole.score.duration == lean.score.duration
+    bare = compile_source(text, f"{name}.azee", export=False, keys=False, correctives=False)   # check's
+    assert [str(d) for d in whole.diagnostics] == [str(d) for d in bare.diagnostics]
+    corrective = set(whole.timeline.curves) - set(bare.timeline.curves)
+    assert corrective and all(isinstance(whole.timeline.curves[c], CorrectiveCurve) for c in corrective)

@@ -185,7 +185,7 @@ def cmd_check(args) -> int:
 def _check_one(args, options: Options, shared: Shared, index: int, path: Path) -> tuple[int, list[str]]:
     sources = Sources()
     try:
-        result = compile_file(path, options, sources, export=False, shared=shared, keys=False)
+        result = compile_file(path, options, sources, export=False, shared=shared, keys=False, correctives=False)
     except CompileError as exc:
         report.report(exc.diagnostics, sources)
         return EXIT_INPUT, []

@@ -48,8 +48,10 @@ class Timeline:
 
 
 def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float = DEFAULT_LINK_GAP,
-             combine_file: str = DEFAULT_COMBINE) -> Timeline:
-    """`combine_file`: where the policies came from, for the hints (the user's --combine FILE)."""
+             combine_file: str = DEFAULT_COMBINE, correctives: bool = True) -> Timeline:
+    """`combine_file`: where the policies came from, for the hints (the user's --combine FILE).
+    correctives=False leaves out the corrective curves, which report nothing (`azeec check`:
+    they were half of scheduling 8,000 unknown signs)."""
     _within_budget(score, library)
     motions = [block_motion(b, library.motions[b.motion.template]) for b in score.face_blocks()]
     links = link(motions, link_gap) if link_gap >= 0 else []
@@ -86,7 +88,8 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
     joints = joint_curves(own, library)
     diagnostics += [d for curve in joints.values()
                     for d in clamp_warnings(curve, combine_file) + override_warnings(curve, combine_file)]
-    curves.update(corrective_curves(curves, morphset))
+    if correctives:
+        curves.update(corrective_curves(curves, morphset))
     return Timeline(score.duration, curves, tuple(motions),
                     tuple((a.block.label, b.block.label) for a, b in links), tuple(diagnostics), joints)
 
