@@ -22,6 +22,7 @@ from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_NESTING
 from azeec.base.resources import data
 from azeec.language.build import FRIENDLY_TERMINALS, Builder, Functional, Vertical, top_level, vertical_to_ast
+from azeec.language.reader import read
 from azeec.language.syntax import MANUAL_OPERATORS, NATIVE_OPERATORS
 
 
@@ -167,6 +168,10 @@ def _run(text: str, file: str, notation: str):
     _prescan(source, file)
     if notation == "vertical":
         _check_first_line(source, file)
+    if notation == "functional":
+        found = read(source, file)     # lark's tree, sooner; None: lark reads it (and says what is wrong)
+        if found is not None:
+            return top_level(found, file)
     lark, builder = parser(notation)
     try:
         with _PARSING:
@@ -186,6 +191,8 @@ CURLY_QUOTES = "\u2018\u2019\u201a\u201b\u201c\u201d\u201e\u2032"
 def _prescan(source: str, file: str) -> None:
     """Template variables (`?info`, `:?info-about`) and typographic quotes, where a
     parser would only see an unexpected character: every one, with what to write."""
+    if "?" not in source and not any(q in source for q in CURLY_QUOTES):
+        return     # neither can be there: no need to read each line
     problems = []
     for number, line in enumerate(source.splitlines(), 1):
         code = _blank_strings(_strip_comment(line))

@@ -131,7 +131,10 @@ def pairs_here(head: str | None, args, i: int) -> bool:
 def pair_arguments(head: str | None, args) -> tuple[Arg, ...]:
     """Positional `'name, value` pairs become named arguments, except under `morph` and
     for `sync`'s timing keywords with their specs. Everything else is left as written."""
-    if not any(a.name is None and isinstance(a.value, Symbol) for a in args):
+    for a in args:
+        if a.name is None and isinstance(a.value, Symbol):
+            break
+    else:
         return tuple(args)
     out: list[Arg] = []
     i, n = 0, len(args)
