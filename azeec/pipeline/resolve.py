@@ -9,7 +9,7 @@ docs/language.md.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 from azeec.data import nodes as n
 from azeec.language import syntax as ast
@@ -23,22 +23,26 @@ from azeec.base.limits import MAX_CONSTRAINTS, MAX_DURATION, MAX_PLACEMENTS
 from azeec.data.morphset import MorphSet
 from azeec.data.constraints import ManualConstraint, MorphConstraint
 from azeec.pipeline.score import Block, Score
-from azeec.pipeline.timing import EMPTY, Fragment, Placed, check_times, laid_out, letters, move, place, retimed
+from azeec.pipeline.timing import EMPTY, Fragment, Part, Placed, check_times, laid_out, letters, move, place
 from azeec.pipeline.wording import atom_hint, described, written
 
 
-@dataclass(frozen=True)
 class Bound:
     """A value bound to a parameter, with the node it came from."""
-    value: object
-    node: object
+
+    __slots__ = ("value", "node")
+
+    def __init__(self, value, node):
+        self.value, self.node = value, node
 
 
-@dataclass(frozen=True)
 class _Context:
-    rule: str
-    origin: Span
-    path: tuple[str, ...]
+    """The rule being evaluated, the application in the user's source, the rules around it."""
+
+    __slots__ = ("rule", "origin", "path")
+
+    def __init__(self, rule: str, origin: Span, path: tuple[str, ...]):
+        self.rule, self.origin, self.path = rule, origin, path
 
 
 class Resolver:
@@ -52,6 +56,8 @@ class Resolver:
         self._warned: set[Span] = set()
         self._placements = 0   # blocks moved by syncs: bounded (E116), nested syncs move the same blocks again
         self._constraints_made = 0   # constraints copied by cstr: bounded too (E116)
+        self._paths: dict[tuple[str, ...], tuple[str, ...]] = {}   # each rule path once, however many blocks
+        self._animated: dict[int, tuple] = {}   # id(fixed key) -> (key, its morphs, carried, kind)
 
     # -- entry point -------------------------------------------------------
     def resolve(self, module: ast.Module, rest: float = 0.5) -> Score:
@@ -61,7 +67,9 @@ class Resolver:
         checked = [checker.utterance(u) for u in module.utterances]
         errors = [d for d in checker.diagnostics if d.is_error]
         self.diagnostics += [d for d in checker.diagnostics if not d.is_error]
-        fragments: list[tuple[Fragment, list]] = []
+        blocks: list[Block] = []
+        extents: list[tuple[float, float]] = []
+        cursor = rest
         if not errors:
             for utterance, node in zip(module.utterances, checked):
                 ctx = _Context("<utterance>", utterance.span, ())
@@ -69,20 +77,18 @@ class Resolver:
                     fragment = self._expect_score(self.evaluate(node, {}, ctx), node, "an utterance")
                     placed = laid_out(fragment)
                     check_times(fragment, placed, utterance.span)
-                    fragments.append((fragment, placed))
                 except CompileError as exc:
                     errors += exc.diagnostics
+                    continue
+                if errors:
+                    continue
+                at = move(cursor - fragment.start)     # each block made here, at its final times
+                index = len(extents)
+                blocks += [part.block(at(start), at(end), label, index) for part, start, end, label in placed]
+                extents.append((at(fragment.start), at(fragment.end)))
+                cursor = extents[-1][1] + rest
         if errors:
             raise CompileError(errors)
-        blocks: list[Block] = []
-        extents: list[tuple[float, float]] = []
-        cursor = rest
-        for index, (fragment, placed) in enumerate(fragments):
-            at = move(cursor - fragment.start)
-            blocks += [retimed(b, start=at(start), end=at(end), label=label, utterance=index)
-                       for b, start, end, label in placed]
-            extents.append((at(fragment.start), at(fragment.end)))
-            cursor = extents[-1][1] + rest
         duration = (extents[-1][1] + rest) if extents else 0.0
         if not duration <= MAX_DURATION:
             raise CompileError(diag.animation_too_long(Span(module.file, 1, 1), duration=duration,
@@ -117,7 +123,8 @@ class Resolver:
             else:
                 bound[param.name] = Bound(self.evaluate(param.default, {}, ctx), param.default)
         user = node.span.file in self.user_files
-        inner = _Context(rule.name, node.span if user else ctx.origin, ctx.path + (rule.name,))
+        path = ctx.path + (rule.name,)
+        inner = _Context(rule.name, node.span if user else ctx.origin, self._paths.setdefault(path, path))
         if not user:
             return self.evaluate(rule.body, bound, inner)
         try:
@@ -144,9 +151,10 @@ class Resolver:
     def _sign_block(self, label: str, gloss: str, duration: float, span: Span, ctx: _Context,
                     placement=None) -> Fragment:
         origin = span if span.file in self.user_files else ctx.origin
-        block = Block("sign", label, 0.0, duration, gloss, origin, span, path=ctx.path + (gloss,),
-                      placement=placement)
-        return Fragment((block,), 0.0, duration, 1)
+        path = ctx.path + (gloss,)
+        part = Part("sign", duration, gloss, origin, span, path=self._paths.setdefault(path, path), placement=placement)
+        part.label = label
+        return Fragment((part,), 0.0, duration, 1)
 
     # -- constraints -------------------------------------------------------
     def _morph(self, node: n.MorphNode, env, ctx) -> n.Constraints:
@@ -211,6 +219,10 @@ class Resolver:
         """A face block; when nothing in the key is a ^reference its parts come worked out."""
         if node.fixed is not None:
             duration, motion, constraints = node.fixed
+            known = self._animated.get(id(node))
+            if known is None:       # worked out once: its blocks share their constraints
+                known = self._animated[id(node)] = (node, *self._channels(constraints))
+            _, morphs, carried, kind = known
         else:
             duration = self.evaluate(node.duration, env, ctx)
             if not isinstance(duration, float) or duration <= 0:
@@ -223,14 +235,17 @@ class Resolver:
                     raise CompileError(problem)
                 options[name] = value
             motion = key_motion(options, node.span)
-            constraints = self._gather(node.constraints, env, ctx, "key")
-        turns, carried = animated(constraints.manual)     # head, neck and eyes: channels like morphs
+            morphs, carried, kind = self._channels(self._gather(node.constraints, env, ctx, "key"))
+        part = Part(kind, duration, ctx.rule, ctx.origin, node.span, morphs, motion, carried, ctx.path)
+        return Fragment((part,), 0.0, duration, 1)
+
+    def _channels(self, constraints: n.Constraints) -> tuple[tuple, tuple, str]:
+        """A key's morphs with its head, neck and eye channels (animated like morphs), what
+        stays carried (W102/W103, once each), and the block's kind."""
+        turns, carried = animated(constraints.manual)
         morphs = constraints.morphs + turns
         self._warn_carried(carried)
-        kind = "face" if morphs or not carried else "manual"
-        block = Block(kind, "", 0.0, duration, ctx.rule, ctx.origin, node.span, morphs, motion,
-                      carried, ctx.path)
-        return Fragment((block,), 0.0, duration, 1)
+        return morphs, carried, "face" if morphs or not carried else "manual"
 
     def _warn_carried(self, manual: tuple[ManualConstraint, ...]) -> None:
         """W102 / W103 once per constraint written outside the built-in templates."""
@@ -249,8 +264,7 @@ class Resolver:
         duration = self.evaluate(node.duration, env, ctx)
         if not isinstance(duration, float) or duration <= 0:
             raise CompileError(diag.hold_duration(node.duration.span))
-        block = Block("hold", "", 0.0, duration, ctx.rule, ctx.origin, node.span, path=ctx.path)
-        return Fragment((block,), 0.0, duration, 1)
+        return Fragment((Part("hold", duration, ctx.rule, ctx.origin, node.span, path=ctx.path),), 0.0, duration, 1)
 
     def _nothing(self, node, env, ctx) -> Fragment:
         return EMPTY

@@ -6,13 +6,16 @@ manual constraints (a manual block), and remembering the source that produced it
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from azeec.base.diagnostics import Diagnostic, Span
 from azeec.data.constraints import ManualConstraint, MorphConstraint, Motion
 
 
-@dataclass(frozen=True)
+STILL = Motion()     # the motion of a block that has none of its own (a sign, a hold): one, shared
+
+
+@dataclass(frozen=True, slots=True)
 class Block:
     kind: str                 # "face" | "sign" | "hold" | "manual"
     label: str                # AZee block name, child.parent, e.g. "MOUTH" or "hot.SIG"
@@ -22,7 +25,7 @@ class Block:
     origin: Span              # the rule application in the user's source
     defined_at: Span          # where the block is written (template or source)
     morphs: tuple[MorphConstraint, ...] = ()
-    motion: Motion = field(default_factory=Motion)
+    motion: Motion = STILL
     manual: tuple[ManualConstraint, ...] = ()   # carried, not animated
     path: tuple[str, ...] = ()     # rules enclosing this block, outermost first
     utterance: int = 0             # which utterance of the file it belongs to
@@ -33,7 +36,7 @@ class Block:
         return self.end - self.start
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Score:
     blocks: tuple[Block, ...]
     duration: float

@@ -2,59 +2,86 @@
 
 A `Fragment` is a score in local time; a sync places each labelled part where its
 boundaries say (`place`: shifted, or stretched between a start and an end), a series
-one after another, and every move makes new blocks (`retimed`) at the new times.
+one after another; each block is made once, when its utterance is laid out (`laid_out`).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
 from azeec.base.diagnostics import CompileError, Span
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_DURATION
 from azeec.data import nodes as n
-from azeec.pipeline.score import Block
+from azeec.pipeline.score import STILL, Block
 
 
-@dataclass(frozen=True)
+class Part:
+    """A block as a rule made it, in local time: what the score's `Block` will hold, once
+    its sync and series parts are laid out (its times, its label, its utterance)."""
+
+    __slots__ = ("kind", "label", "start", "end", "rule", "origin", "defined_at", "morphs", "motion", "manual",
+                 "path", "placement")
+
+    def __init__(self, kind: str, duration: float, rule: str, origin: Span, defined_at: Span, morphs=(),
+                 motion=STILL, manual=(), path=(), placement=None):
+        self.kind, self.label, self.start, self.end = kind, "", 0.0, duration
+        self.rule, self.origin, self.defined_at = rule, origin, defined_at
+        self.morphs, self.motion, self.manual, self.path, self.placement = morphs, motion, manual, path, placement
+
+    def block(self, start: float, end: float, label: str, utterance: int) -> Block:
+        return Block(self.kind, label, start, end, self.rule, self.origin, self.defined_at, self.morphs,
+                     self.motion, self.manual, self.path, utterance, self.placement)
+
+
 class Fragment:
-    """A score under construction: blocks in local time and their extent. Its pieces are
-    blocks and parts placed by a sync or a series (`Placed`): moving a part wraps it, and
-    each block is made once, at its final times (`laid_out`), however deep syncs nest."""
-    blocks: tuple[Block | Placed, ...]
-    start: float
-    end: float
-    count: int = 0          # blocks in it, placed parts' included
+    """A score under construction: parts in local time and their extent. Its pieces are
+    parts and parts placed by a sync or a series (`Placed`): moving a part wraps it, and
+    each block is made once, at its final times (`laid_out`), however deep syncs nest.
+    Not changed once made (plain slots, not a frozen dataclass: resolve makes one per
+    rule application and sync)."""
+
+    __slots__ = ("blocks", "start", "end", "count")
+
+    def __init__(self, blocks: tuple, start: float, end: float, count: int = 0):
+        self.blocks: tuple[Part | Placed, ...] = blocks
+        self.start, self.end = start, end
+        self.count = count      # parts in it, placed parts' included
 
 
-@dataclass(frozen=True)
 class Placed:
     """A part of a sync or series: its fragment, the move that places it, its label."""
-    fragment: Fragment
-    at: object              # move(): local time -> the enclosing fragment's time
-    label: str
+
+    __slots__ = ("fragment", "at", "label")
+
+    def __init__(self, fragment: Fragment, at, label: str):
+        self.fragment, self.at, self.label = fragment, at, label
 
 
-def laid_out(fragment: Fragment) -> list[tuple[Block, float, float, str]]:
-    """(block as written, start, end, label) of every block, in order: each placed part's move
-    applied to its blocks' times, innermost first, and its label appended to theirs, as
-    moving a copy of them at each level would."""
-    found: list[tuple[Block, float, float, str]] = []
-    _walk(fragment.blocks, (), found)
+def laid_out(fragment: Fragment) -> list[tuple[Part, float, float, str]]:
+    """(part, start, end, label) of every part, in order: each placed part's move
+    applied to its parts' times, innermost first, and its label appended to theirs, as
+    moving a copy of them at each level would. Labels alike are one string."""
+    found: list[tuple[Part, float, float, str]] = []
+    _walk(fragment.blocks, (), found, {})
     return found
 
 
-def _walk(pieces, moves: tuple, found: list) -> None:
+def _walk(pieces, moves: tuple, found: list, labels: dict) -> None:
     """laid_out over pieces under `moves` ((move, label), innermost first); a module
     function, not a closure: a compile leaves no cycles for the paused collector."""
     for piece in pieces:
-        if isinstance(piece, Placed):
-            _walk(piece.fragment.blocks, ((piece.at, piece.label),) + moves, found)
+        if type(piece) is Placed:
+            _walk(piece.fragment.blocks, ((piece.at, piece.label),) + moves, found, labels)
             continue
         start, end, label = piece.start, piece.end, piece.label
         for at, outer in moves:
             start, end = at(start), at(end)
-            label = f"{label}.{outer}" if label else outer
+            if label:
+                joined = labels.get((label, outer))
+                if joined is None:
+                    joined = labels[label, outer] = f"{label}.{outer}"
+                label = joined
+            else:
+                label = outer
         found.append((piece, start, end, label))
 
 
@@ -70,15 +97,6 @@ def move(dt: float, scale: float = 1.0, pivot: float = 0.0):
 
 def stay(t: float) -> float:
     return t
-
-
-def retimed(block: Block, **changes) -> Block:
-    """dataclasses.replace without re-running __init__: blocks are moved many
-    times while syncs nest, and long utterances have thousands."""
-    new = object.__new__(Block)
-    new.__dict__.update(block.__dict__)
-    new.__dict__.update(changes)
-    return new
 
 
 EMPTY = Fragment((), 0.0, 0.0)
