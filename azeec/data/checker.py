@@ -149,6 +149,9 @@ class Checker(NativeChecks):
         left, in order (as AZee's vertical layout mixes them); a variadic parameter takes
         every item that is left."""
         params = rule.params
+        args = expr.args
+        if len(args) <= len(params) and all(a.name is None for a in args) and not any(p.variadic for p in params):
+            return self._call_positional(rule, expr, scope)
         names = [p.name for p in params]
         by_name = {p.name: p for p in params}
         variadic = next((p for p in params if p.variadic), None)
@@ -203,6 +206,18 @@ class Checker(NativeChecks):
         self.diagnostics += problems
         bound = tuple((p.name, tuple(items) if p.variadic else given[p.name]) for p in params
                       if p.variadic or p.name in given)
+        return n.Call(rule.name, bound, expr.span)
+
+    def _call_positional(self, rule: n.Rule, expr: ast.Apply, scope):
+        """_call where every argument is positional, as many as the parameters or fewer, and
+        none is variadic (most applications): the parameters in order, then those missing."""
+        params = rule.params
+        bound = tuple((p.name, self._argument(p, a.value, scope)) for p, a in zip(params, expr.args))
+        missing = [p for p in params[len(bound):] if p.default is None]
+        if missing:
+            defined = (Label(rule.span, "defined here", in_text=False),)
+            self.diagnostics += [diag.missing_argument(expr.span, rule=rule.name, param=p.name,
+                                                       signature=rule.signature(), labels=defined) for p in missing]
         return n.Call(rule.name, bound, expr.span)
 
     def _argument(self, param: n.RuleParam, expr: ast.Expr, scope):

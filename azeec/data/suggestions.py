@@ -29,11 +29,17 @@ class _Matcher:
     def __init__(self, words: list[str]):
         self.words = words
         letters = sorted({ch for w in words for ch in w})
-        self.column = {ch: i for i, ch in enumerate(letters)}
-        self.counts = np.zeros((len(words), len(letters)), dtype=np.int32)
+        counts = np.zeros((len(words), len(letters)), dtype=np.float64)
+        column = {ch: i for i, ch in enumerate(letters)}
         for row, word in enumerate(words):
             for ch in word:
-                self.counts[row, self.column[ch]] += 1
+                counts[row, column[ch]] += 1
+        # quick_ratio's matches of a letter the word has k times, for every candidate at
+        # once: row capped[ch] + k - 1 is min(each candidate's count of ch, k)
+        self.most = {ch: int(counts[:, i].max()) for ch, i in column.items()}
+        self.row = dict(zip(letters, np.cumsum([0] + [self.most[ch] for ch in letters[:-1]]).tolist()))
+        self.capped = np.concatenate([np.minimum(counts[:, [column[ch]]].T, np.arange(1, self.most[ch] + 1)[:, None])
+                                      for ch in letters]) if letters else np.zeros((0, len(words)))
         self.lengths = np.array([len(w) for w in words], dtype=np.float64)
 
     def best(self, word: str, n: int, cutoff: float) -> list[tuple[float, str]]:
@@ -44,20 +50,20 @@ class _Matcher:
         common subsequence with the word cannot rank either is not scored."""
         if not self.words:
             return []
-        wanted = np.zeros(len(self.column), dtype=np.int32)
+        times: dict[str, int] = {}
         for ch in word:
-            i = self.column.get(ch)
-            if i is not None:
-                wanted[i] += 1
-        shared = np.minimum(self.counts, wanted).sum(axis=1)    # quick_ratio's matches, for every word
+            if ch in self.most:
+                times[ch] = times.get(ch, 0) + 1
+        rows = [self.row[ch] + min(k, self.most[ch]) - 1 for ch, k in times.items()]
+        shared = self.capped[rows].sum(axis=0) if rows else np.zeros(len(self.words))   # quick_ratio's matches
         bound = 2.0 * shared / (self.lengths + len(word))
         passing = np.flatnonzero(bound >= cutoff - SLACK)
         if not len(passing):
             return []
-        passing = passing[np.argsort(-bound[passing], kind="stable")]
+        if len(passing) > 1:
+            passing = passing[np.argsort(-bound[passing], kind="stable")]
         import difflib   # lazy: only a misspelt name needs it; 0.9 ms of each start (-X importtime)
-        s = difflib.SequenceMatcher()
-        s.set_seq2(word)
+        s = None
         found: list[tuple[float, str]] = []
         at = _positions(word)
         for i, most in zip(passing.tolist(), bound[passing].tolist()):
@@ -67,7 +73,10 @@ class _Matcher:
             longest = 2.0 * _common(candidate, at, len(word)) / (len(candidate) + len(word))
             if (longest, candidate) < (found[-1] if len(found) == n else (cutoff, "")):
                 continue                  # too short a one to rank (ties rank by name, as difflib's)
-            s.set_seq1(candidate)
+            if s is None:
+                s = difflib.SequenceMatcher(None, candidate, word)    # get_close_matches' seq2 is the word
+            else:
+                s.set_seq1(candidate)
             if (ratio := s.ratio()) >= cutoff:
                 found.append((ratio, candidate))
                 found.sort(reverse=True)

@@ -273,24 +273,32 @@ class Resolver:
         """Labelled blocks on one timeline, each where its boundaries say."""
         placed: dict[str, Fragment] = {}
         previous: Fragment | None = None
-        extents: list[Fragment] = []
         blocks: list[Placed] = []
+        start = end = 0.0
+        count = 0
         for part in node.blocks:
             label = part.label
-            fragment = self._expect_score(self.evaluate(part.value, env, ctx), part.value, f"block {label}", env, ctx)
+            fragment = self.evaluate(part.value, env, ctx)
+            if type(fragment) is not Fragment:
+                fragment = self._expect_score(fragment, part.value, f"block {label}", env, ctx)
             if not fragment.blocks:
                 # an empty score (`nothing`) takes no time: boundaries that name it
                 # mean the block before it
                 placed[label] = previous if previous is not None else EMPTY
                 continue
             at = place(fragment, part, placed)
-            placed[label] = previous = Fragment((), at(fragment.start), at(fragment.end))   # its extent
-            extents.append(previous)
+            placed[label] = extent = Fragment((), at(fragment.start), at(fragment.end))
+            if previous is None:
+                start, end = extent.start, extent.end
+            else:     # as min() and max() of the extents would
+                start = extent.start if extent.start < start else start
+                end = extent.end if extent.end > end else end
+            previous = extent
             blocks.append(self._moved(fragment, at, label, ctx))
-        if not extents:
+            count += fragment.count
+        if previous is None:
             return EMPTY
-        return Fragment(tuple(blocks), min(f.start for f in extents), max(f.end for f in extents),
-                        sum(p.fragment.count for p in blocks))
+        return Fragment(tuple(blocks), start, end, count)
 
     def _moved(self, fragment: Fragment, at, label: str, ctx: _Context) -> Placed:
         """The part placed, its blocks moved when laid out (nested syncs would copy them at every level)."""

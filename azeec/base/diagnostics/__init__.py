@@ -139,5 +139,7 @@ class Sources:
 
 def fold(name: str) -> str:
     """A name without case or accents: `Irak` = `irak`, `météo` = `meteo`, `âge` = `age`."""
+    if name.isascii():     # what the rest comes to on ASCII, sooner
+        return name.lower()
     decomposed = unicodedata.normalize("NFKD", name.casefold())
     return "".join(ch for ch in decomposed if not unicodedata.combining(ch))

@@ -23,7 +23,7 @@ def shown(text: str) -> str:
     """Text from a file or a file name, safe to print on a terminal: controls escaped
     (\\x1b, \\n), and bytes that are not UTF-8 (surrogates) shown as \\xNN."""
     text = text.translate(_UNSAFE)
-    if any("\udc80" <= ch <= "\udcff" for ch in text):
+    if not text.isascii() and any("\udc80" <= ch <= "\udcff" for ch in text):
         text = "".join(f"\\x{ord(ch) - 0xDC00:02x}" if "\udc80" <= ch <= "\udcff" else ch for ch in text)
     return text
 
@@ -82,7 +82,9 @@ def _quote(span: Span, sources: Sources, mark: str = "^") -> list[str]:
         width = span.end_column - span.column
     width = max(1, min(width, len(text) - col + 1 if len(text) >= col else 1))
     gutter = f"{span.line:>4} | "
-    pad = "".join("\t" if ch == "\t" else " " * len(_shown_source(ch)) for ch in text[:col - 1])
+    before = text[:col - 1]
+    pad = " " * len(before) if before.isprintable() else \
+        "".join("\t" if ch == "\t" else " " * len(_shown_source(ch)) for ch in before)
     width = len(_shown_source(text[col - 1:col - 1 + width])) or 1
     return ["", gutter + _shown_source(text), " " * (len(gutter) - 2) + "| " + pad + mark * width]
 
