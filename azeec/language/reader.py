@@ -54,50 +54,47 @@ def read(source: str, file: str) -> list[ast.Expr] | None:
     """The top-level expressions of `source` (ending in a newline), as the functional
     builder gives them to `top_level`; None when lark must read it."""
     tokens = _tokens(source, file)
-    if tokens is None:
-        return None
     top: list[ast.Expr] = []
     stack: list[_Frame] = []
     # where the reader is: "top" (a value or the end), "arg" (a value or `)`), "value"
     # (a value, after `name:`), "next" (`,` or `)`, after an argument)
     where = "top"
     pending = None     # a NAME, BONE or SITE token: an application if `(` follows
-    i, count = 0, len(tokens)
+    token = next(tokens)
     while True:
-        token = tokens[i] if i < count else None
         kind = token[0] if token is not None else None
         if pending is not None:
             if kind == "LPAR":
                 stack.append(_Frame(pending))
-                pending, where, i = None, "arg", i + 1
+                pending, where, token = None, "arg", next(tokens)
                 continue
             if kind == "COLON" and where == "arg" and pending[0] == "NAME":
                 stack[-1].named = pending
-                pending, where, i = None, "value", i + 1
+                pending, where, token = None, "value", next(tokens)
                 continue
-            value, pending = _bare(pending), None
+            value, pending = _bare(pending), None     # and the token is read again
         elif token is None:
             return top if where == "top" and not stack else None
         elif where == "next":
             if kind == "COMMA":
-                where, i = "arg", i + 1
+                where, token = "arg", next(tokens)
                 continue
             if kind != "RPAR":
                 return None
-            value, i = _close(stack.pop(), token), i + 1
+            value, token = _close(stack.pop(), token), next(tokens)
         elif kind in HEADS:
-            pending, i = token, i + 1
+            pending, token = token, next(tokens)
             continue
         elif kind in LEAF:
-            value, i = _leaf(token), i + 1
+            value, token = _leaf(token), next(tokens)
         elif kind == "COLON":    # `:name`, one token in the grammar
-            after = tokens[i + 1] if i + 1 < count else None
+            after = next(tokens)
             if after is None or after[0] != "NAME" or after[4] != token[4] + 1:
                 return None
-            pending, i = ("NAME", ":" + after[1], *token[2:]), i + 2
+            pending, token = ("NAME", ":" + after[1], *token[2:]), next(tokens)
             continue
         elif kind == "RPAR" and where == "arg":
-            value, i = _close(stack.pop(), token), i + 1
+            value, token = _close(stack.pop(), token), next(tokens)
         else:
             return None
         # a value is complete: an argument of the innermost application, or an utterance
@@ -115,10 +112,10 @@ def read(source: str, file: str) -> list[ast.Expr] | None:
             where = "top"
 
 
-def _tokens(source: str, file: str) -> list[tuple] | None:
+def _tokens(source: str, file: str):
     """(kind, text, line, column, offset, file) of each token that is not blank or a
-    comment; None at a character no token starts with."""
-    out = []
+    comment, one at a time (a big file's tokens are never all held); ("?",) at a
+    character no token starts with; then None."""
     line, line_start, pos = 1, 0, 0
     for found in iter(TOKENS.scanner(source).match, None):    # each match where the last one ended
         kind = found.lastgroup
@@ -130,8 +127,11 @@ def _tokens(source: str, file: str) -> list[tuple] | None:
                 line_start = source.rindex("\n", start, pos) + 1
             continue
         start, pos = found.span()
-        out.append((kind, found.group(), line, start - line_start + 1, start, file))
-    return out if pos == len(source) else None
+        yield kind, found.group(), line, start - line_start + 1, start, file
+    if pos != len(source):
+        yield ("?",)
+    while True:
+        yield None
 
 
 def _span(token) -> Span:

@@ -16,38 +16,47 @@ from dataclasses import dataclass, field, fields
 from azeec.base.diagnostics import Span
 
 
-@dataclass(frozen=True)
+def _by_fields(node):
+    """How a node pickles (the cached library holds rules' trees): its class and its fields,
+    read back by the constructor, 2x sooner than the state slots dataclasses pickle."""
+    return type(node), tuple(getattr(node, f.name) for f in fields(node))
+
+
+@dataclass(frozen=True, slots=True)
 class Node:
-    """Every syntax node knows where it was written, for diagnostics."""
+    """Every syntax node knows where it was written, for diagnostics. Nodes have slots: a
+    file of 100,000 rule applications makes half a million of them."""
     span: Span
 
+    __reduce__ = _by_fields
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, slots=True)
 class Number(Node):
     """A number, with its text as written (fmt prints it back unchanged)."""
     value: float
     text: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class String(Node):
     """A string literal, `"..."`."""
     value: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Symbol(Node):
     """A quoted name, `'smile`: a morph id, a block label, a parameter, a spec."""
     name: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Ref(Node):
     """`^name`: a parameter of the enclosing rule or a named signing-space point."""
     name: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Bone(Node):
     """`!index L 2`, `!index(L, 2)`: a skeleton bone with its side and phalanx
     (manual articulation; carried, not animated)."""
@@ -55,28 +64,30 @@ class Bone(Node):
     args: tuple["Arg", ...] = ()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Site(Node):
     """`@FH`, `@I_TIP(s)`: a body site, with its side (carried, not animated)."""
     name: str
     args: tuple["Arg", ...] = ()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Atom(Node):
     """`.nb-5`: a dotted atom."""
     name: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Arg:
     """One argument: positional when `name` is None."""
     name: str | None
     value: "Expr"
     span: Span
 
+    __reduce__ = _by_fields
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, slots=True)
 class Apply(Node):
     """A rule, sign or native operator applied to its arguments. `span` is the name;
     `closes_at` (line, column) is just past the closing parenthesis, when written."""
@@ -88,7 +99,7 @@ class Apply(Node):
 Expr = Number | String | Symbol | Ref | Bone | Site | Atom | Apply
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Definition:
     """`name` followed by `azop ...` in a template file."""
     name: str
@@ -96,13 +107,17 @@ class Definition:
     span: Span
     doc: str
 
+    __reduce__ = _by_fields
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, slots=True)
 class Module:
     """A parsed file: its top-level utterances (or definitions, for templates)."""
     file: str
     notation: str
     utterances: tuple[Expr, ...]
+
+    __reduce__ = _by_fields
 
 
 # The operators AZee provides (native), and its constraints for the hands and body,

@@ -20,7 +20,7 @@ class Severity(enum.Enum):
     INTERNAL = "internal error"   # a bug in azeec, not in the input
 
 
-@dataclass(frozen=True, order=True)
+@dataclass(frozen=True, order=True, slots=True)
 class Span:
     """A region of a source file; lines and columns start at 1."""
 
@@ -32,6 +32,9 @@ class Span:
 
     def __str__(self) -> str:
         return f"{self.file}:{self.line}:{self.column}"
+
+    def __reduce__(self):   # pickled as its fields: read back by the constructor, 2x sooner than slots' state
+        return Span, (self.file, self.line, self.column, self.end_line, self.end_column)
 
 
 @dataclass(frozen=True)
