@@ -423,3 +423,24 @@ def test_every_example_compiles_and_validates(tmp_path):
     bad = {Path(r.get("file", "?")).name: (r["numErrors"], r["numWarnings"]) for r in reports
            if r["numErrors"] or r["numWarnings"]}
     assert not bad
+
+
+def test_positional_applications_are_bound_as_the_general_path_binds_them():
+    """The checker's quick path for applications with only positional arguments
+    (checker._call_positional) gives the general path's node and diagnostics, for every
+    rule of the library, with every count of arguments it takes and none."""
+    from azeec.data.checker import Checker
+    from azeec.language.parse import parse
+    lib, morphset = library(), load_morphset()
+    compared = missing = 0
+    for name, rule in sorted(lib.rules.items()):
+        if any(p.variadic for p in rule.params):
+            continue
+        for count in range(len(rule.params) + 1):
+            expr = parse(f"{name}({', '.join(['hot()'] * count)})\n", "u.azee").utterances[0]
+            quick, general = Checker(lib, morphset), Checker(lib, morphset)
+            assert quick._call(rule, expr, None) == general._call_general(rule, expr, None)
+            assert [str(d) for d in quick.diagnostics] == [str(d) for d in general.diagnostics]
+            compared += 1
+            missing += bool(general.diagnostics)
+    assert compared > 60 and missing > 20

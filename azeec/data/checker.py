@@ -148,10 +148,13 @@ class Checker(NativeChecks):
         """Bind the arguments: named ones by name, then positional ones to the parameters
         left, in order (as AZee's vertical layout mixes them); a variadic parameter takes
         every item that is left."""
-        params = rule.params
-        args = expr.args
+        args, params = expr.args, rule.params
         if len(args) <= len(params) and all(a.name is None for a in args) and not any(p.variadic for p in params):
             return self._call_positional(rule, expr, scope)
+        return self._call_general(rule, expr, scope)
+
+    def _call_general(self, rule: n.Rule, expr: ast.Apply, scope):
+        params = rule.params
         names = [p.name for p in params]
         by_name = {p.name: p for p in params}
         variadic = next((p for p in params if p.variadic), None)
@@ -209,8 +212,9 @@ class Checker(NativeChecks):
         return n.Call(rule.name, bound, expr.span)
 
     def _call_positional(self, rule: n.Rule, expr: ast.Apply, scope):
-        """_call where every argument is positional, as many as the parameters or fewer, and
-        none is variadic (most applications): the parameters in order, then those missing."""
+        """_call_general where every argument is positional, as many as the parameters or
+        fewer, and none is variadic (most applications): the parameters in order, then those
+        missing (tests/test_rules.py holds the two to the same nodes and diagnostics)."""
         params = rule.params
         bound = tuple((p.name, self._argument(p, a.value, scope)) for p, a in zip(params, expr.args))
         missing = [p for p in params[len(bound):] if p.default is None]

@@ -138,7 +138,9 @@ def check_times(fragment: Fragment, blocks: list[tuple[Block, float, float, str]
     """E117: times must stay finite and within MAX_DURATION (float32 in the file); `blocks`:
     the fragment laid out."""
     times = [fragment.start, fragment.end] + [t for _, start, end, _ in blocks for t in (start, end)]
-    bad = next((t for t in times if not (math.isfinite(t) and abs(t) <= MAX_DURATION)), None)
+    bad = None
+    if not (all(map(math.isfinite, times)) and max(map(abs, times)) <= MAX_DURATION):   # then find the first
+        bad = next((t for t in times if not (math.isfinite(t) and abs(t) <= MAX_DURATION)), None)
     if bad is not None or not fragment.end - fragment.start <= MAX_DURATION:
         shown = bad if bad is not None else fragment.end - fragment.start
         raise CompileError(diag.time_out_of_range(span, time=shown, limit=MAX_DURATION))
