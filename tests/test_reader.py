@@ -85,7 +85,7 @@ SHAPES = [
     "a() b() c()", "a()\n\n  b()   # a comment (with parentheses)\n", "# only a comment", "", "f(\n  a,\n  b\n)",
     "'topic x()", "1 2 3", "f(a)(b)", "f(a b)", "f(,)", "f(a,,b)", "f(a:)", "f(a: b: c)", "f(1: x)", "(a)",
     "f(", "f)", ")", ",", ":", ": a", "f(: a)", "!b: x", "f(!b: x)", "a.b", "1.5.3", ".x.y", "é-ça(ü())",
-    "f(x$y, a-b_c)", "+", "f(a)\r\ng()\r\n", "f(\ta\x0b,\x0cb)", "a\u2028b()", "f(2x)", "x'y", "f(\"a\nb\")",
+    "f(x$y, a-b_c)", ":info-about(topic: :cat(), info: x)", "f (x)", "f\n(x)", "a b(c)", "f(a b(c))", "f(: b(c))", "+", "f(a)\r\ng()\r\n", "f(\ta\x0b,\x0cb)", "a\u2028b()", "f(2x)", "x'y", "f(\"a\nb\")",
 ]
 
 
@@ -123,7 +123,8 @@ def test_the_tokens_are_the_grammars_terminals():
     would), probed on random strings of the characters that matter."""
     grammar = Lark(data("grammar").joinpath("functional.lark").read_text("utf-8"), parser="lalr")
     theirs = {t.name: re.compile(t.pattern.to_regexp()) for t in grammar.terminals}
-    ours = {name: re.compile(pattern) for name, pattern in TERMINALS if name != "IGNORED"}
+    ours = {name: re.compile(pattern) for name, pattern in TERMINALS if name not in ("IGNORED", "CALL")}
+    assert dict(TERMINALS)["CALL"] == f"({dict(TERMINALS)['NAME']})\\("      # a NAME and a "("
     assert set(ours) == set(theirs) - {"COMMENT", "__IGNORE_0", "__IGNORE_1"}
     rng = random.Random(7)
     alphabet = "aZé_9-$.+eE'\"^!@#:,() \n\\x"

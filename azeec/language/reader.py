@@ -26,6 +26,7 @@ TERMINALS = (
     ("LPAR", r"\("),
     ("RPAR", r"\)"),
     ("COMMA", ","),
+    ("CALL", r"([^\W\d][\w\-$]*)\("),       # NAME "(", most often written together: read as one
     ("NAME", r"[^\W\d][\w\-$]*"),
     ("NUMBER", r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"),
     ("STRING", r'"(?:\\.|[^"\\\n])*"'),
@@ -36,6 +37,7 @@ TERMINALS = (
     ("ATOM", r"\.[^\W\d][\w\-]*"),
 )
 TOKENS = re.compile("|".join(f"(?P<{name}>{pattern})" for name, pattern in TERMINALS))
+NAME_OF_CALL = TOKENS.groupindex["CALL"] + 1     # the name in a CALL
 LEAF = {"NUMBER", "STRING", "SYMBOL", "REF", "ATOM"}
 HEADS = {"NAME", "BONE", "SITE"}      # a value that may open parentheses
 
@@ -82,6 +84,10 @@ def read(source: str, file: str) -> list[ast.Expr] | None:
             if kind != "RPAR":
                 return None
             value, token = _close(stack.pop(), token), next(tokens)
+        elif kind == "CALL":
+            stack.append(_Frame(token))
+            where, token = "arg", next(tokens)
+            continue
         elif kind in HEADS:
             pending, token = token, next(tokens)
             continue
@@ -89,8 +95,12 @@ def read(source: str, file: str) -> list[ast.Expr] | None:
             value, token = _leaf(token), next(tokens)
         elif kind == "COLON":    # `:name`, one token in the grammar
             after = next(tokens)
-            if after is None or after[0] != "NAME" or after[4] != token[4] + 1:
+            if after is None or after[0] not in ("NAME", "CALL") or after[4] != token[4] + 1:
                 return None
+            if after[0] == "CALL":
+                stack.append(_Frame(("CALL", ":" + after[1], *token[2:])))
+                where, token = "arg", next(tokens)
+                continue
             pending, token = ("NAME", ":" + after[1], *token[2:]), next(tokens)
             continue
         elif kind == "RPAR" and where == "arg":
@@ -127,7 +137,8 @@ def _tokens(source: str, file: str):
                 line_start = source.rindex("\n", start, pos) + 1
             continue
         start, pos = found.span()
-        yield kind, found.group(), line, start - line_start + 1, start, file
+        yield kind, found.group(NAME_OF_CALL) if kind == "CALL" else found.group(), line, start - line_start + 1, \
+            start, file
     if pos != len(source):
         yield ("?",)
     while True:
@@ -156,7 +167,7 @@ def _leaf(token) -> ast.Expr:
 
 def _close(frame: _Frame, rpar) -> ast.Expr:
     head = frame.head
-    if head[0] == "NAME":
+    if head[0] == "NAME" or head[0] == "CALL":
         name = head[1][1:] if head[1].startswith(":") else head[1]
         return ast.Apply(_span(head), name, ast.pair_arguments(name, frame.args),
                          (rpar[2], rpar[3] + 1))
