@@ -81,7 +81,7 @@ def test_python_starts_in_the_checkouts_venv_without_an_import_hook():
 # compared ones (a hash needs it). Every other class a compile loads is a plain data class,
 # compared by identity, without a generated repr: Python 3.11 builds each generated method
 # with exec (~65 us each), and the 89 classes on a compile's way had 505 of them, ~40 ms of
-# a start; now 126.
+# a start; now 122.
 COMPARED = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic", "azeec.data.combine.Combine",
             "azeec.data.motions.MotionTemplate", "azeec.pipeline.score.Block", "azeec.pipeline.ramps.Ramp",
             "azeec.pipeline.ramps.Envelope", "azeec.pipeline.ramps.Contribution"}
