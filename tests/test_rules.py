@@ -8,6 +8,7 @@ from docs/rules.md) and the dynamics the issue asks for.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import re
 from pathlib import Path
@@ -425,6 +426,18 @@ def test_every_example_compiles_and_validates(tmp_path):
     assert not bad
 
 
+def _fields(node) -> object:
+    """A checked node as nested tuples of its class and fields: nodes compare by identity
+    (tests/test_startup.py), and these are two checkers' nodes of the same application."""
+    if isinstance(node, (list, tuple)):
+        return tuple(_fields(x) for x in node)
+    if isinstance(node, dict):
+        return {k: _fields(v) for k, v in node.items()}
+    if dataclasses.is_dataclass(node) and not isinstance(node, type):
+        return (type(node).__name__,) + tuple(_fields(getattr(node, f.name)) for f in dataclasses.fields(node))
+    return node
+
+
 def test_positional_applications_are_bound_as_the_general_path_binds_them():
     """The checker's quick path for applications with only positional arguments
     (checker._call_positional) gives the general path's node and diagnostics, for every
@@ -439,7 +452,7 @@ def test_positional_applications_are_bound_as_the_general_path_binds_them():
         for count in range(len(rule.params) + 1):
             expr = parse(f"{name}({', '.join(['hot()'] * count)})\n", "u.azee").utterances[0]
             quick, general = Checker(lib, morphset), Checker(lib, morphset)
-            assert quick._call(rule, expr, None) == general._call_general(rule, expr, None)
+            assert _fields(quick._call(rule, expr, None)) == _fields(general._call_general(rule, expr, None))
             assert [str(d) for d in quick.diagnostics] == [str(d) for d in general.diagnostics]
             compared += 1
             missing += bool(general.diagnostics)

@@ -76,16 +76,18 @@ def test_python_starts_in_the_checkouts_venv_without_an_import_hook():
     assert not [m for m in started if "editable" in m or m in ("pathlib", "importlib.util", "urllib.parse")]
 
 
-# The data classes whose value equality something uses (a `==`, `in`, a dict key), those whose
-# repr is shown, and those frozen: the results docs/architecture.md calls frozen, and the
-# compared ones (a hash needs it). Every other class a compile loads is a plain data class,
+# The data classes whose value equality something uses (a `==`, `in`, a dict key), and the
+# classes of their fields; those whose repr is shown, with theirs; and those frozen: the
+# results docs/architecture.md calls frozen, and the compared ones (a hash needs it). Every other class a compile loads is a plain data class,
 # compared by identity, without a generated repr: Python 3.11 builds each generated method
 # with exec (~65 us each), and the 89 classes on a compile's way had 505 of them, ~40 ms of
-# a start; now 122.
-COMPARED = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic", "azeec.data.combine.Combine",
-            "azeec.data.motions.MotionTemplate", "azeec.pipeline.score.Block", "azeec.pipeline.ramps.Ramp",
-            "azeec.pipeline.ramps.Envelope", "azeec.pipeline.ramps.Contribution"}
-SHOWN = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic"}
+# a start; now 139.
+COMPARED = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic", "azeec.base.diagnostics.Label",
+            "azeec.data.combine.Combine", "azeec.data.motions.MotionTemplate", "azeec.pipeline.score.Block",
+            "azeec.data.constraints.MorphConstraint", "azeec.data.constraints.ManualConstraint",
+            "azeec.data.constraints.Motion", "azeec.pipeline.ramps.Ramp", "azeec.pipeline.ramps.Envelope",
+            "azeec.pipeline.ramps.Contribution"}
+SHOWN = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic", "azeec.base.diagnostics.Label"}
 FROZEN = (COMPARED - {"azeec.pipeline.ramps.Ramp", "azeec.pipeline.ramps.Envelope", "azeec.pipeline.ramps.Contribution"}
           | {"azeec.compiler.Options", "azeec.compiler.Result", "azeec.pipeline.schedule.Timeline",
              "azeec.gltf.avatar.Avatar"})

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from azeec.base.diagnostics import Span
 
 
-@dataclass(eq=False, repr=False)
+@dataclass(frozen=True, repr=False)
 class MorphConstraint:
     """`morph 'ID weight`: drive a morph to `weight` at the block's apex."""
     morph: str
@@ -16,7 +16,7 @@ class MorphConstraint:
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@dataclass(frozen=True, repr=False)
 class ManualConstraint:
     """A constraint azeec carries but does not animate (`orient`, `place`, a hand morph, a
     FACS head code...), with its arguments as plain data (bones, sides, points, numbers),
@@ -30,7 +30,7 @@ class ManualConstraint:
                 "at": str(self.span)}
 
 
-@dataclass(eq=False, repr=False)
+@dataclass(frozen=True, repr=False)
 class Motion:
     """How a face block moves: a motion template and its phase lengths."""
     template: str = "default"

@@ -37,7 +37,7 @@ class Span:
         return Span, (self.file, self.line, self.column, self.end_line, self.end_column)
 
 
-@dataclass(eq=False, repr=False)
+@dataclass(frozen=True)
 class Label:
     """A secondary place of a diagnostic and what it is there: "first given here".
     Text shows it under the quoted line, as rustc does; JSON lists it with the primary span."""
