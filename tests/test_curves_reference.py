@@ -103,6 +103,34 @@ def test_fast_curves_agree_with_the_reference(timeline, seed):
     assert compared or not timeline.curves
 
 
+def _bits(x: np.ndarray) -> bytes:
+    return np.ascontiguousarray(x, dtype=np.float64).tobytes()
+
+
+@settings(max_examples=max(1, CASES // 4), deadline=None, suppress_health_check=[HealthCheck.too_slow],
+          derandomize=DERANDOMIZE, database=None if DERANDOMIZE else settings().database)
+@given(scheduled(), st.integers(0, 2 ** 32 - 1))
+def test_values_alone_and_in_pieces_are_evals_values_bit_for_bit(timeline, seed):
+    """The fast paths keys and schedule take: value() and raw_value() skip the slopes, and
+    keys evaluate a window or a chunk of times at a time; a value must not depend on
+    either (the file's bytes would)."""
+    rng = np.random.default_rng(seed)
+    compared = 0
+    for curve in {**timeline.curves, **timeline.joints}.values():
+        t = probe_times(curve, rng)
+        value = curve.eval(t)[0]
+        assert _bits(curve.value(t)) == _bits(value)
+        if not hasattr(curve, "factors"):
+            assert _bits(curve.raw_value(t)) == _bits(curve.raw(t)[0])
+        cuts = np.sort(rng.integers(0, len(t) + 1, 3))
+        pieces = [curve.value(part) for part in np.split(t, cuts) if len(part)]
+        assert _bits(np.concatenate(pieces)) == _bits(value)
+        order = rng.permutation(len(t))
+        assert _bits(curve.value(t[order])) == _bits(value[order])
+        compared += len(t)
+    assert compared or not timeline.curves
+
+
 def test_correctives_are_scheduled_and_held_to_the_reference():
     """A random score moves a corrective's AUs together often enough for the property
     test to compare products; here one fixed case, against the reference and by hand."""

@@ -51,8 +51,8 @@ def kinks(curve: MorphCurve | CorrectiveCurve, knots: list[float], samples: int 
     tests = []          # (intervals where it can happen, the function whose sign changes)
     if curve.may_leave_range():
         above, below = curve.may_pass(middle)
-        tests.append((above, lambda x: curve.raw(x)[0] - curve.high))
-        tests.append((below, lambda x: curve.raw(x)[0] - curve.low))
+        tests.append((above, lambda x: curve.raw_value(x) - curve.high))
+        tests.append((below, lambda x: curve.raw_value(x) - curve.low))
     if curve.antagonist is not None:
         for pool in curve.pools:
             mixed = (pool.raising(middle) > 0) & (pool.lowering(middle) > 0)
@@ -147,7 +147,7 @@ def _handover(group, spans, value, sign: float, a: float, b: float, c: int, d: i
 def _net(pool, x: np.ndarray) -> np.ndarray:
     """A pool's net value at times x in any order."""
     t, order = in_order(x)
-    return back_in_order(order, pool.net(t)[0])[0]
+    return back_in_order(order, pool.net(t, 1.0, False)[0])[0]
 
 
 def _bisect(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -12,7 +12,7 @@ import functools
 
 import numpy as np
 
-from azeec.pipeline.ramps import EASE_CODES, EASES, Contribution, Envelope
+from azeec.pipeline.ramps import EASE_CODES, EASE_VALUES, EASES, Contribution, Envelope
 from azeec.pipeline.tolerances import EPS, MARGIN, REACH, ROUNDING
 
 
@@ -117,16 +117,33 @@ class RampTable:
         by_end = np.argsort(self.t1, kind="stable")
         self.ends_sorted = self.t1[by_end]
         self.done = np.concatenate(([0.0], np.cumsum(self.rise[by_end])))
+        # the ramps by start, with the latest end among them so far: the ramps a stretch of
+        # time can see are a range of these, found without a pass over every ramp
+        self.by_start = np.argsort(self.t0, kind="stable")
+        self.starts_sorted = self.t0[self.by_start]
+        self.reach = np.maximum.accumulate(self.t1[self.by_start]) if len(self.t0) else self.t1
 
-    def eval(self, t: np.ndarray, side: float):
-        """Value and one-sided slope at sorted times t."""
+    def eval(self, t: np.ndarray, side: float, slopes: bool = True):
+        """Value and one-sided slope at sorted times t (slope None with slopes=False). Each
+        time gets the finished ramps' sum, then the rises of the ramps under way, in the
+        ramps' own order (so a value does not depend on the other times asked)."""
         probe = t + side * EPS
-        value = self.done[np.searchsorted(self.ends_sorted, probe, "right")]
-        slope = np.zeros_like(t)
-        if not len(self.t0):
+        n = len(t)
+        if not n:
+            return probe, (np.zeros_like(t) if slopes else None)
+        first, last = float(probe[0]), float(probe[-1])
+        b0, b1 = np.searchsorted(self.ends_sorted, (first, last), "right")
+        value = self.done[b0 + np.searchsorted(self.ends_sorted[b0:b1], probe, "right")]
+        slope = np.zeros_like(t) if slopes else None
+        # a ramp under way at some probe starts at or before the last and ends after the first
+        k0 = int(np.searchsorted(self.reach, first, "right"))
+        k1 = int(np.searchsorted(self.starts_sorted, last, "right"))
+        if k1 <= k0:
             return _snap(value), slope
-        lo = np.searchsorted(probe, self.t0, "left")     # first time with probe >= t0
-        hi = np.searchsorted(probe, self.t1, "left")     # first time with probe >= t1
+        seen = np.sort(self.by_start[k0:k1])
+        t0, t1 = self.t0[seen], self.t1[seen]
+        lo = np.searchsorted(probe, t0, "left")     # first time with probe >= t0
+        hi = np.searchsorted(probe, t1, "left")     # first time with probe >= t1
         counts = np.maximum(hi - lo, 0)
         total = int(counts.sum())
         if total == 0:
@@ -134,19 +151,24 @@ class RampTable:
         which = np.repeat(np.arange(len(counts)), counts)
         offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
         at = lo[which] + offsets
-        span = self.t1[which] - self.t0[which]
+        start = t0[which]
+        span = t1[which] - start
         safe = np.where(span > 0, span, 1.0)
-        u = np.clip((t[at] - self.t0[which]) / safe, 0.0, 1.0)
-        f, df = np.zeros_like(u), np.zeros_like(u)
-        codes = self.ease[which]
+        u = np.clip((t[at] - start) / safe, 0.0, 1.0)
+        f = np.zeros_like(u)
+        df = np.zeros_like(u) if slopes else None
+        codes = self.ease[seen][which]
         for name, code in EASE_CODES.items():
             sel = codes == code
             if sel.any():
-                f[sel], df[sel] = EASES[name](u[sel])
-        rise = self.rise[which]
-        n = len(t)
+                if slopes:
+                    f[sel], df[sel] = EASES[name](u[sel])
+                else:
+                    f[sel] = EASE_VALUES[name](u[sel])
+        rise = self.rise[seen][which]
         value = value + np.bincount(at, weights=rise * f, minlength=n)
-        slope = slope + np.bincount(at, weights=np.where(span > 0, rise * df / safe, 0.0), minlength=n)
+        if slopes:
+            slope = slope + np.bincount(at, weights=np.where(span > 0, rise * df / safe, 0.0), minlength=n)
         return _snap(value), slope
 
 
@@ -253,10 +275,11 @@ class Pool:
     def by_time(self) -> ByTime:
         return ByTime(self.items)
 
-    def net(self, t: np.ndarray, side: float = 1.0):
-        """The contributions combined under the policy, at sorted times t."""
+    def net(self, t: np.ndarray, side: float = 1.0, slopes: bool = True):
+        """The contributions combined under the policy, at sorted times t (with slopes=False,
+        the slope is not computed, under sum: None)."""
         if self.policy == "sum":
-            return self.table.eval(t, side)
+            return self.table.eval(t, side, slopes)
         alone, shared = self.clusters
         value, slope = alone.eval(t, side)
         for a, b, group in shared:

@@ -47,7 +47,12 @@ class CorrectiveCurve:
         return self.eval(t, side)
 
     def value(self, t) -> np.ndarray:
-        return self.eval(t)[0]
+        """eval(t)'s value alone: the product of the factors' values, in the same order."""
+        t, order = in_order(t)
+        value = np.ones_like(t)
+        for f in self.factors:
+            value = value * f.value(t)
+        return back_in_order(order, value)[0]
 
     @functools.cached_property
     def _knots(self) -> tuple[float, ...]:

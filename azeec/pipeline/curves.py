@@ -35,27 +35,36 @@ class MorphCurve:
         """Its own contributions and its antagonist's, each indexed once."""
         return Pool(self.own, self.policy), Pool(self.borrowed, self.policy)
 
-    def _raw_sorted(self, t: np.ndarray, side: float):
+    def _raw_sorted(self, t: np.ndarray, side: float, slopes: bool = True):
+        """Value and slope on sorted times; with slopes=False the slope is not computed (None)."""
         mine, theirs = self.pools
-        value, slope = mine.net(t, side)
+        value, slope = mine.net(t, side, slopes)
         if self.antagonist is None:
             return value, slope
         if mine.lowers:   # a negative net of its own goes to the antagonist instead
-            probe_v = value if not mine.raises else mine.net(t + side * EPS, side)[0]
+            probe_v = value if not mine.raises else mine.net(t + side * EPS, side, False)[0]
             keep = probe_v > 0
-            value, slope = np.where(keep, value, 0.0), np.where(keep, slope, 0.0)
+            value = np.where(keep, value, 0.0)
+            slope = np.where(keep, slope, 0.0) if slopes else None
         if theirs.lowers:  # the antagonist's deficit comes here
-            bv, bs = theirs.net(t, side)
+            bv, bs = theirs.net(t, side, slopes)
             if theirs.raises:
-                deficit = theirs.net(t + side * EPS, side)[0] < 0
-                bv, bs = np.where(deficit, bv, 0.0), np.where(deficit, bs, 0.0)
-            value, slope = value - bv, slope - bs
+                deficit = theirs.net(t + side * EPS, side, False)[0] < 0
+                bv = np.where(deficit, bv, 0.0)
+                bs = np.where(deficit, bs, 0.0) if slopes else None
+            value = value - bv
+            slope = slope - bs if slopes else None
         return value, slope
 
     def raw(self, t, side: float = 1.0):
         """The combined weight before clamping: own net plus the antagonist's deficit."""
         t, order = in_order(t)
         return back_in_order(order, *self._raw_sorted(t, side))
+
+    def raw_value(self, t) -> np.ndarray:
+        """raw(t)'s value alone."""
+        t, order = in_order(t)
+        return back_in_order(order, self._raw_sorted(t, 1.0, False)[0])[0]
 
     def eval(self, t, side: float = 1.0):
         """Value and one-sided slope of the morph weight as a viewer should show it."""
@@ -69,7 +78,9 @@ class MorphCurve:
         return back_in_order(order, np.clip(value, self.low, self.high), slope)
 
     def value(self, t) -> np.ndarray:
-        return self.eval(t)[0]
+        """eval(t)'s value alone: no slope, and no probe for where the clamp holds."""
+        t, order = in_order(t)
+        return back_in_order(order, np.clip(self._raw_sorted(t, 1.0, False)[0], self.low, self.high))[0]
 
     def knots(self) -> list[float]:
         return list(self._knots)

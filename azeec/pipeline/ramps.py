@@ -20,20 +20,33 @@ def _linear(s):
     return s, np.ones_like(s)
 
 
+def _cubic_value(s):
+    return s * s * (3.0 - 2.0 * s)
+
+
 def _cubic(s):
-    return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
+    return _cubic_value(s), 6.0 * s * (1.0 - s)
+
+
+def _sine_value(s):
+    return 0.5 - 0.5 * np.cos(math.pi * s)
 
 
 def _sine(s):
-    return 0.5 - 0.5 * np.cos(math.pi * s), 0.5 * math.pi * np.sin(math.pi * s)
+    return _sine_value(s), 0.5 * math.pi * np.sin(math.pi * s)
+
+
+def _quintic_value(s):
+    return s ** 3 * (s * (6.0 * s - 15.0) + 10.0)
 
 
 def _quintic(s):
-    return s ** 3 * (s * (6.0 * s - 15.0) + 10.0), 30.0 * s * s * (s - 1.0) ** 2
+    return _quintic_value(s), 30.0 * s * s * (s - 1.0) ** 2
 
 
-# Each ease maps s in [0, 1] to [0, 1] with f(0) = 0, f(1) = 1; (value, slope).
+# Each ease maps s in [0, 1] to [0, 1] with f(0) = 0, f(1) = 1; (value, slope), and the value alone.
 EASES = dict(zip(motions.EASES, (_linear, _cubic, _sine, _quintic), strict=True))
+EASE_VALUES = dict(zip(motions.EASES, (lambda s: s, _cubic_value, _sine_value, _quintic_value), strict=True))
 EASE_CODES = {name: i for i, name in enumerate(EASES)}
 POLYNOMIAL_EASES = ("linear", "cubic")   # a cubic Hermite segment reproduces these exactly
 

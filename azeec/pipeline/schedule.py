@@ -170,7 +170,7 @@ def clamp_warnings(curve: MorphCurve, combine_file: str = DEFAULT_COMBINE) -> li
     t = _samples(curve)
     near = np.flatnonzero(curve.may_leave_at(t))    # elsewhere the weights under way cannot pass a bound
     raw = np.zeros_like(t)
-    raw[near] = curve.raw(t[near])[0]
+    raw[near] = curve.raw_value(t[near])
     out = np.zeros(len(t), dtype=bool)
     out[near] = (raw[near] > curve.high + 1e-9) | (raw[near] < curve.low - 1e-9)
     found: list[Diagnostic] = []
