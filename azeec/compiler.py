@@ -18,7 +18,8 @@ from azeec.base.limits import MAX_PROFILE_BYTES, MAX_SAMPLES, inputs_read, note_
 from azeec.data.library import load_library, set_combine
 from azeec.data.morphset import load_morphset
 from azeec.gltf.avatar import load_avatar
-from azeec.gltf.export import bind, export_glb, overflow_warnings, with_eye_looks
+from azeec.gltf.container import GlbFile
+from azeec.gltf.export import bind, export_file, overflow_warnings, with_eye_looks
 from azeec.language.parse import parse
 from azeec.language.syntax import Module
 from azeec.pipeline.blinks import with_blinks
@@ -49,14 +50,16 @@ class Options:
 
 @dataclass(frozen=True)
 class Result:
-    """What each stage handed the next, and every warning on the way."""
-    module: Module                      # parse: the utterances as written
-    score: Score                        # resolve: timed blocks (with --blinks, the blinks too)
-    timeline: Timeline                  # schedule: a motion curve per morph (with the eyeLook* morphs, if any)
+    """What each stage handed the next, and every warning on the way. A lean compile (the
+    command line's) keeps none of module, score and timeline, and its glb is a GlbFile."""
+    module: Module | None               # parse: the utterances as written
+    score: Score | None                 # resolve: timed blocks (with --blinks, the blinks too)
+    timeline: Timeline | None           # schedule: a motion curve per morph (with the eyeLook* morphs, if any)
     keyframes: Keyframes | None         # keys: the keys of every moving morph, as written (None: keys=False)
     rotations: dict[str, RotationKeys]  # keys: bone (head, neck, eye) -> its rotation keys
-    glb: bytes | None                   # export: the .glb file; None when compiled with export=False
+    glb: bytes | GlbFile | None         # export: the .glb file; None when compiled with export=False
     diagnostics: tuple[Diagnostic, ...] = ()   # warnings and notes (errors raise CompileError)
+    duration: float = 0.0               # seconds, the score's
 
 
 class Shared:
@@ -96,12 +99,17 @@ def _untimed(stage: str) -> AbstractContextManager:
 
 def compile_source(text: str, file: str, options: Options = Options(), sources: Sources | None = None,
                    export: bool = True, clock: Clock = _untimed, shared: Shared | None = None,
-                   keys: bool = True) -> Result:
+                   keys: bool = True, lean: bool = False) -> Result:
     """Run the pipeline; raises CompileError with every error found. `clock` is told
     each stage as it runs (library, morphset, parse, resolve, schedule, keys, avatar
     load, bind, export); `shared` keeps the library and avatar for the next compile.
     keys=False stops after schedule, where the last diagnostic of the input is found
-    (check, plot): keys were 55% of checking 8,000 unknown signs, and no one read them."""
+    (check, plot): keys were 55% of checking 8,000 unknown signs, and no one read them.
+    lean=True (the command line, which writes the file and the diagnostics only): each
+    stage's product is let go once the next stage has what it needs of it, the syntax
+    tree after resolve, the score after schedule, the curves before the file is built,
+    and the file is a GlbFile, written piece by piece: at 100,000 applications each of
+    them is hundreds of MB at the peak."""
     sources = sources if sources is not None else Sources()
     sources.add(file, text)
     shared = shared if shared is not None else Shared()
@@ -129,11 +137,16 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
     diagnostics += score.diagnostics
     if options.blinks:
         score = with_blinks(score, [u.span for u in module.utterances])
+    if lean:
+        module = None
+    duration = score.duration
 
     combine_file = str(options.combine) if options.combine is not None else DEFAULT_COMBINE
     with clock("schedule"):
         timeline = schedule(score, library, morphset, options.link_gap, combine_file)
     diagnostics += timeline.diagnostics
+    if lean:        # the blocks live on in timeline.motions (the trace's); keys and export need the curves
+        score, timeline = None, replace(timeline, motions=())
 
     key_options = KeyOptions(options.interpolation, options.sample_fps)
 
@@ -141,7 +154,7 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
         with clock("keys"):
             return place_keys(timeline, key_options)
     if not keys:
-        return Result(module, score, timeline, None, {}, None, tuple(diagnostics))
+        return Result(module, score, timeline, None, {}, None, tuple(diagnostics), duration)
     if options.sample_fps:
         _sampling_within_budget(timeline, options.sample_fps)
     keyframes = keys_of(timeline)
@@ -174,9 +187,13 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
         turned = [(j.node, keys.times, local_rotations(j, keys.angles, found.facing))
                   for bone, keys in rotations.items() for j in found.bones.get(bone, ())]
         diagnostics += missing_bone_warnings(avatar.source, found, timeline)
+        if lean:
+            timeline = both = curves = uses = None
         with clock("export"):
-            glb = export_glb(avatar, keyframes, bindings, options.animation_name, turned)
-    return Result(module, score, timeline, keyframes, rotations, glb, tuple(diagnostics))
+            glb = export_file(avatar, keyframes, bindings, options.animation_name, turned)
+        if not lean:
+            glb = bytes(glb)
+    return Result(module, score, timeline, keyframes, rotations, glb, tuple(diagnostics), duration)
 
 
 def _sampling_within_budget(timeline: Timeline, fps: float) -> None:
@@ -190,6 +207,6 @@ def _sampling_within_budget(timeline: Timeline, fps: float) -> None:
 
 def compile_file(path: Path, options: Options = Options(), sources: Sources | None = None,
                  export: bool = True, clock: Clock = _untimed, shared: Shared | None = None,
-                 keys: bool = True) -> Result:
+                 keys: bool = True, lean: bool = False) -> Result:
     """compile_source on a user's file, read once (E301, E302, E008 when it cannot be)."""
-    return compile_source(read_text(path), str(path), options, sources, export, clock, shared, keys)
+    return compile_source(read_text(path), str(path), options, sources, export, clock, shared, keys, lean)

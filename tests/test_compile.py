@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import ast
+import contextlib
 
 import numpy as np
 import pytest
@@ -286,3 +287,38 @@ def test_stopping_after_schedule_reports_what_a_whole_compile_reports(name):
     assert [str(d) for d in whole.diagnostics] == [str(d) for d in lean.diagnostics]
     assert sorted(whole.timeline.curves) == sorted(lean.timeline.curves)
     assert whole.score.duration == lean.score.duration
+
+
+def test_a_lean_compile_lets_each_stage_go_and_writes_the_same_file(tmp_path, monkeypatch):
+    """The command line's compile (lean): the syntax tree, the score and the curves are let go
+    before the file is built, and the file, written piece by piece, is the plain compile's."""
+    import weakref
+
+    import azeec.compiler as compiler
+    from azeec.base.output import write_atomic
+    from azeec.gltf.container import GlbFile
+    text = "big-threatening(no-worries(hot()))\nwith-worry(hot())\n"
+    full = compile_source(text, "u.azee")
+    held = {}
+    schedule = compiler.schedule
+
+    def watched(score, *args):
+        timeline = schedule(score, *args)
+        held.update(score=weakref.ref(score), timeline=weakref.ref(timeline), curve=weakref.ref(
+            next(iter(timeline.curves.values()))))
+        return timeline
+    monkeypatch.setattr(compiler, "schedule", watched)
+    alive_at_export = []
+
+    def clock(stage):
+        if stage == "export":
+            alive_at_export.append(sorted(k for k, ref in held.items() if ref() is not None))
+        return contextlib.nullcontext()
+    lean = compile_source(text, "u.azee", clock=clock, lean=True)
+    assert alive_at_export[-1] == []          # the file is built with none of them held
+    assert (lean.module, lean.score, lean.timeline) == (None, None, None)
+    assert lean.duration == full.score.duration and lean.keyframes.count == full.keyframes.count
+    assert isinstance(lean.glb, GlbFile) and len(lean.glb.pieces) > 3
+    assert len(lean.glb) == len(full.glb) and bytes(lean.glb) == full.glb
+    write_atomic(tmp_path / "u.glb", lean.glb)
+    assert (tmp_path / "u.glb").read_bytes() == full.glb

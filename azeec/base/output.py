@@ -16,6 +16,7 @@ import signal
 import stat
 import tempfile
 import threading
+from collections.abc import Iterable
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -87,11 +88,20 @@ def refusal(outputs: list[Path], inputs: list[Path], read: dict[tuple[int, int],
     return None
 
 
-def write_atomic(path: Path, data: bytes) -> None:
+Data = bytes | Iterable[bytes]
+"""An output's bytes: one bytes-like object, or the pieces of one written in order (a .glb
+written piece by piece, gltf.container.GlbFile)."""
+
+
+def _pieces(data: Data):
+    return (data,) if isinstance(data, (bytes, bytearray, memoryview)) else data
+
+
+def write_atomic(path: Path, data: Data) -> None:
     write_all_atomic([(path, data)])
 
 
-def write_all_atomic(outputs: list[tuple[Path, bytes]]) -> None:
+def write_all_atomic(outputs: list[tuple[Path, Data]]) -> None:
     """Several outputs (a .glb and its score) whole or not at all: every regular
     one is staged in a temporary file first, then the in-place ones are written,
     then the staged ones renamed over their targets."""
@@ -147,7 +157,7 @@ def _target(path: Path) -> tuple[Path, os.stat_result | None]:
     return target, existing
 
 
-def _stage(path: Path, target: Path, data: bytes, existing: os.stat_result | None) -> str:
+def _stage(path: Path, target: Path, data: Data, existing: os.stat_result | None) -> str:
     folder = target.parent if str(target.parent) else Path(".")
     with _guard():
         if _ABORTED:
@@ -168,7 +178,8 @@ def _stage(path: Path, target: Path, data: bytes, existing: os.stat_result | Non
                         pass
             else:
                 os.fchmod(handle.fileno(), 0o666 & ~_umask())
-            handle.write(data)
+            for piece in _pieces(data):
+                handle.write(piece)
             handle.flush()
             os.fsync(handle.fileno())
     except OSError as exc:
@@ -182,7 +193,7 @@ def _stage(path: Path, target: Path, data: bytes, existing: os.stat_result | Non
     return tmp
 
 
-def _write_in_place(path: Path, data: bytes) -> None:
+def _write_in_place(path: Path, data: Data) -> None:
     """A device or FIFO: written as it is, never replaced. Opened without blocking
     (a FIFO nobody reads is refused, not waited for)."""
     try:
@@ -194,9 +205,10 @@ def _write_in_place(path: Path, data: bytes) -> None:
         if stat.S_ISSOCK(os.fstat(fd).st_mode):
             raise OSError(errno.EINVAL, "it is a socket", str(path))
         os.set_blocking(fd, True)
-        view = memoryview(data)
-        while view:
-            view = view[os.write(fd, view):]
+        for piece in _pieces(data):
+            view = memoryview(piece).cast("B")
+            while view:
+                view = view[os.write(fd, view):]
     except OSError as exc:
         raise OSError(exc.errno, exc.strerror, str(path)) from None
     finally:

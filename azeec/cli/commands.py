@@ -85,7 +85,7 @@ def _compile_one(args, options: Options, shared: Shared, found: list[Plan], comm
     output, score = plan.output, plan.score
     sources = Sources()
     try:
-        result = compile_file(path, options, sources, shared=shared)
+        result = compile_file(path, options, sources, shared=shared, lean=score is None)   # --emit-score traces it all
     except CompileError as exc:
         report.report(exc.diagnostics, sources)
         return EXIT_INPUT, []
@@ -95,7 +95,7 @@ def _compile_one(args, options: Options, shared: Shared, found: list[Plan], comm
     data = result.glb
     if output.suffix.lower() == ".gltf":
         from azeec.gltf.export import embedded_gltf   # lazy: only a .gltf output needs it
-        data = embedded_gltf(result.glb)
+        data = embedded_gltf(bytes(result.glb))
     outputs = [(output, data)]
     if score is not None:
         from azeec.pipeline.trace import score_json   # lazy: only --emit-score needs it
@@ -113,7 +113,7 @@ def _compile_one(args, options: Options, shared: Shared, found: list[Plan], comm
     if single and not args.quiet:
         keys = result.keyframes
         also = f"; the score in {score}" if score is not None else ""
-        say(f"azeec: wrote {output}: {result.score.duration:.2f} s, {keys.count:,} {keys.interpolation} keys "
+        say(f"azeec: wrote {output}: {result.duration:.2f} s, {keys.count:,} {keys.interpolation} keys "
              f"for {len(keys.morphs)} morphs, {len(data):,} bytes{also}")
     return EXIT_OK, read
 

@@ -133,20 +133,39 @@ def _finite(text: str) -> float:
     return value
 
 
+class GlbFile:
+    """A GLB container as the pieces it is written from: the header, the JSON chunk (space
+    padded) and the BIN chunk (zero padded), whose binary may come in pieces. Its lengths are
+    known before any byte is written, so a long animation goes to its file piece by piece
+    (iterate it) rather than joined into one copy first (bytes() joins it)."""
+
+    def __init__(self, gltf: dict, blob: bytes | list[bytes]):
+        text = json.dumps(gltf, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode("utf-8")
+        text += b" " * (-len(text) % 4)
+        pieces = [blob] if isinstance(blob, (bytes, bytearray, memoryview)) else list(blob)
+        size = sum(len(p) for p in pieces)
+        out = [b"", struct.pack("<II", len(text), JSON_CHUNK), text]
+        if size:
+            pieces.append(b"\x00" * (-size % 4))
+            size += -size % 4
+            out += [struct.pack("<II", size, BIN_CHUNK), *pieces]
+        self.size = sum(len(p) for p in out) + 12
+        out[0] = struct.pack("<4sII", GLB_MAGIC, GLB_VERSION, self.size)
+        self.pieces = out
+
+    def __len__(self) -> int:
+        return self.size
+
+    def __iter__(self):
+        return iter(self.pieces)
+
+    def __bytes__(self) -> bytes:
+        return b"".join(self.pieces)
+
+
 def glb_bytes(gltf: dict, blob: bytes | list[bytes]) -> bytes:
-    """A GLB container: the JSON chunk (space padded) and the BIN chunk (zero padded).
-    The binary may come in pieces; the file is assembled in one copy."""
-    text = json.dumps(gltf, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode("utf-8")
-    text += b" " * (-len(text) % 4)
-    pieces = [blob] if isinstance(blob, (bytes, bytearray, memoryview)) else list(blob)
-    size = sum(len(p) for p in pieces)
-    out = [b"", struct.pack("<II", len(text), JSON_CHUNK), text]
-    if size:
-        pieces.append(b"\x00" * (-size % 4))
-        size += -size % 4
-        out += [struct.pack("<II", size, BIN_CHUNK), *pieces]
-    out[0] = struct.pack("<4sII", GLB_MAGIC, GLB_VERSION, sum(len(p) for p in out) + 12)
-    return b"".join(out)
+    """A GLB container's bytes (GlbFile, joined in one copy)."""
+    return bytes(GlbFile(gltf, blob))
 
 
 def read_glb(data: bytes, source: str = "the file") -> Document:

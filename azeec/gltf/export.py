@@ -24,7 +24,7 @@ from azeec.base.diagnostics import codes as diag
 from azeec.data.plan import plan as make_plan
 from azeec.data.profiles import MISSING
 from azeec.gltf.avatar import Avatar, MorphTarget
-from azeec.gltf.container import glb_bytes, split
+from azeec.gltf.container import GlbFile, split
 from azeec.pipeline.keys import Keyframes
 
 GENERATOR = f"azeec {__version__}"
@@ -133,6 +133,13 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
                joint_rotations=()) -> bytes:
     """The avatar's document, untouched, plus one animation: one weights channel per bound node,
     and a rotation channel per (node, key times, local quaternions) of `joint_rotations`."""
+    return bytes(export_file(avatar, keyframes, bindings, name, joint_rotations))
+
+
+def export_file(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], name: str = "utterance",
+                joint_rotations=()) -> GlbFile:
+    """export_glb's file as its pieces (the arrays it is made of, not copied): what the command
+    line writes, piece by piece."""
     # The avatar's own objects are shared, never changed: only the lists that
     # grow are copied, and the objects that change (asset, buffer) are new.
     doc = dict(avatar.gltf)
@@ -140,7 +147,7 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
         if key in doc:
             doc[key] = list(doc[key])
     doc["asset"] = dict(doc.get("asset") or {"version": "2.0"})
-    pieces = [avatar.blob]            # the buffer, piece by piece: joined once, in glb_bytes
+    pieces = [avatar.blob]            # the buffer, piece by piece: never joined to write the file (GlbFile)
     size = len(avatar.blob)
     asset = doc["asset"]
     asset["generator"] = GENERATOR
@@ -206,7 +213,7 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
         first.pop("uri", None)
         first["byteLength"] = size
         doc["buffers"] = [first]
-    return glb_bytes(doc, pieces)
+    return GlbFile(doc, pieces)
 
 
 FLOAT, UNSIGNED_SHORT, UNSIGNED_INT = 5126, 5123, 5125

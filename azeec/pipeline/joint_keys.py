@@ -13,6 +13,8 @@ from azeec.pipeline.keys import MAX_DEPTH, PROBES, ROTATION_TOLERANCE, KeyOption
 from azeec.pipeline.ramps import sorted_unique
 from azeec.pipeline.schedule import Timeline
 
+CHUNK = 1 << 14     # intervals checked at once
+
 @dataclass(frozen=True)
 class RotationKeys:
     """One bone's LINEAR keys: times and its rotation (x, y, z, w) in the avatar's axes."""
@@ -36,9 +38,7 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
     a, b = times[:-1], times[1:]
     # where no channel is under way, at either end nor at a probe, the bone rests: nothing to check
     a, b = (x[_moving(channels.values(), a, b)] for x in (a, b))
-    for _ in range(MAX_DEPTH):
-        if not len(a):
-            break
+    def strays(a, b):       # the most a viewer's rotation strays from the curves' in each [a, b]
         u = PROBES[None, :]
         probe = a[:, None] + (b - a)[:, None] * u
         qa, qb = rotation(a)[0], rotation(b)[0]
@@ -46,6 +46,13 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
         worst = np.zeros(len(a))
         for between in (_slerp(qa, qb, u), _nlerp(qa, qb, u)):
             worst = np.maximum(worst, angle_between(between, exact).max(axis=1))
+        return worst
+
+    for _ in range(MAX_DEPTH):
+        if not len(a):
+            break
+        # a chunk of intervals at a time: the probes' quaternions are ~30 floats an interval
+        worst = np.concatenate([strays(a[k:k + CHUNK], b[k:k + CHUNK]) for k in range(0, len(a), CHUNK)])
         bad = (worst > tolerance) & (b - a > 2e-4)
         if not bad.any():
             break

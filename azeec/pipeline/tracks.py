@@ -140,11 +140,17 @@ def changing_keys(tracks: tuple[Track, ...] | list[Track], count: int, tangents:
 
 
 def kept(tracks, keep: np.ndarray) -> tuple[Track, ...]:
-    """The tracks on the keys `keep` leaves, their indices renumbered."""
-    index = np.cumsum(keep) - 1
+    """The tracks on the keys `keep` leaves, their indices renumbered. A list of tracks is
+    emptied as it goes, so each track is let go once its successor is made (the caller's
+    tracks and the kept ones are not all held at once)."""
+    index = (np.cumsum(keep) - 1).astype(INDEX)
     out = []
-    for keys in tracks:
+    pending = tracks if isinstance(tracks, list) else list(tracks)
+    pending.reverse()
+    while pending:
+        keys = pending.pop()
         mine = keep[keys.at]
-        out.append(Track(index[keys.at[mine]].astype(INDEX), keys.values[mine],
+        out.append(Track(index[keys.at[mine]], keys.values[mine],
                          *(None if x is None else x[mine] for x in (keys.in_tangents, keys.out_tangents))))
+        del keys
     return tuple(out)
