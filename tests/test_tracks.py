@@ -107,10 +107,11 @@ def test_the_weights_accessor_is_what_dense_rows_give(seed):
     binding = Binding(MorphTarget(0, 0, tuple(f"t{i}" for i in range(width))), columns)
     views: list[bytes] = []
 
-    def add_view(data) -> int:
-        views.append(data.tobytes() if isinstance(data, np.ndarray) else data)
+    def add_view(data) -> int:      # one array, or a list of them one after the other
+        views.append(b"".join(d.tobytes() for d in (data if isinstance(data, list) else [data])))
         return len(views) - 1
-    fields = _output_fields(*_weights(binding, keys), count * len(keys.parts) * width, add_view, "a weight")
+    chunk = int(rng.choice([1, 3, 7, 1 << 16]))         # keys put in order at once
+    fields = _output_fields(_weights(binding, keys, chunk), count * len(keys.parts) * width, add_view, "a weight")
     expected, expected_views = dense_output(binding, keys)
     assert fields["count"] == expected["count"]
     assert ("sparse" in fields) == ("sparse" in expected)

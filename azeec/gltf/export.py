@@ -87,22 +87,26 @@ def with_eye_looks(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding]
     return out
 
 
-def driven(binding: Binding, keyframes: Keyframes, part: str = "values") -> list[tuple[int, np.ndarray, np.ndarray]]:
+def driven(binding: Binding, keyframes: Keyframes, part: str = "values", keys: range | None = None,
+           ) -> list[tuple[int, np.ndarray, np.ndarray]]:
     """(target index, key indices, float64 sums) per driven target of the node, in target
     order: each target's columns added up, in the binding's order, over the keys where one
-    of its morphs' tracks is (every other key sums to 0)."""
+    of its morphs' tracks is (every other key sums to 0); only those in `keys`, if given."""
     by_target: dict[int, list[tuple[int, float]]] = {}
     for row, index, gain in binding.columns:
         by_target.setdefault(int(index), []).append((row, gain))
     found = []
     for index in sorted(by_target):
         columns = by_target[index]
-        tracks = [keyframes.tracks[row] for row, _ in columns]
-        at = tracks[0].at if len(tracks) == 1 else np.unique(np.concatenate([k.at for k in tracks]))
+        tracks = []
+        for row, _ in columns:
+            track = keyframes.tracks[row]
+            lo, hi = (0, len(track.at)) if keys is None else np.searchsorted(track.at, (keys.start, keys.stop))
+            tracks.append((track.at[lo:hi], track.part(part)[lo:hi]))
+        at = tracks[0][0] if len(tracks) == 1 else np.unique(np.concatenate([a for a, _ in tracks]))
         sums = np.zeros(len(at), dtype=np.float64)
-        for (_, gain), keys in zip(columns, tracks):
-            which = keys.part(part)
-            where = slice(None) if len(tracks) == 1 else np.searchsorted(at, keys.at)
+        for (_, gain), (mine, which) in zip(columns, tracks):
+            where = slice(None) if len(tracks) == 1 else np.searchsorted(at, mine)
             sums[where] += which if gain == 1.0 else gain * which
         found.append((index, at, sums))
     return found
@@ -155,16 +159,18 @@ def export_file(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], n
     accessors = doc.setdefault("accessors", [])
 
     def add_view(data) -> int:
-        """A view of `data` (bytes, or an array, kept as it is rather than copied to bytes)."""
+        """A view of `data` (bytes, an array, or a list of arrays one after the other), kept
+        as it is rather than copied to bytes."""
         nonlocal size
-        if isinstance(data, np.ndarray):
-            data = memoryview(np.ascontiguousarray(data)).cast("B")
+        parts = [memoryview(np.ascontiguousarray(d)).cast("B") if isinstance(d, np.ndarray) else d
+                 for d in (data if isinstance(data, list) else [data])]
         if size % 4:
             pieces.append(b"\x00" * (-size % 4))
             size += -size % 4
-        views.append({"buffer": 0, "byteOffset": size, "byteLength": len(data)})
-        pieces.append(data)
-        size += len(data)
+        length = sum(len(d) for d in parts)
+        views.append({"buffer": 0, "byteOffset": size, "byteLength": length})
+        pieces.extend(parts)
+        size += length
         return len(views) - 1
 
     def add_accessor(**fields) -> int:
@@ -178,7 +184,7 @@ def export_file(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], n
     animation = {"name": name, "samplers": [], "channels": []}
     for binding in bindings:
         count = keyframes.count * len(keyframes.parts) * len(binding.target.names)
-        output = add_accessor(**_output_fields(*_weights(binding, keyframes), count, add_view,
+        output = add_accessor(**_output_fields(_weights(binding, keyframes), count, add_view,
                                                f"a weight of node {binding.target.node}"))
         animation["samplers"].append({"input": time_accessor, "output": output,
                                       "interpolation": keyframes.interpolation})
@@ -238,49 +244,66 @@ def _finite(values: np.ndarray, what: str) -> np.ndarray:
     return values
 
 
-def _weights(binding: Binding, keyframes: Keyframes) -> tuple[np.ndarray, np.ndarray]:
-    """The node's sampler output as (position, float32 value) pairs, in increasing position:
-    the output is a weight vector of all the node's targets per key and part (keys x parts x
-    targets, C order); every position left out holds +0.0. The pairs come part by part and
-    target by target, each in key order, and are put in position order by counting the
-    pairs of each key (a key's pairs are in part then target order already)."""
+KEY_CHUNK = 1 << 16      # keys whose weight vectors are put in order at once
+
+
+def _weights(binding: Binding, keyframes: Keyframes, chunk: int = KEY_CHUNK) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The node's sampler output as (position, float32 value) pairs, in increasing position,
+    in pieces of `chunk` keys: the output is a weight vector of all the node's targets per key
+    and part (keys x parts x targets, C order); every position left out holds +0.0. A piece's
+    pairs come part by part and target by target, each in key order, and are put in position
+    order by counting the pairs of each key (a key's pairs are in part then target order
+    already). Pieces of keys keep the work arrays a piece's, not a long animation's."""
     parts, width = len(keyframes.parts), len(binding.target.names)
-    found = []
-    for p, part in enumerate(keyframes.parts):
-        for index, at, sums in driven(binding, keyframes, part):
-            stored = sums.astype(np.float32)
-            mine = (stored != 0) | np.signbit(stored)        # a -0.0 (float32 underflow) is written as is
-            found.append((p * width + index, at[mine], stored[mine]))
-    total = sum(len(at) for _, at, _ in found)
-    flat, values = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.float32)
-    if not total:
-        return flat, values
-    per_key = np.bincount(np.concatenate([at for _, at, _ in found]), minlength=keyframes.count)
-    filled = np.concatenate(([0], np.cumsum(per_key)[:-1]))       # the next free slot of each key
-    for offset, at, stored in found:
-        slot = filled[at]
-        flat[slot] = at.astype(np.int64) * (parts * width) + offset
-        values[slot] = stored
-        filled[at] += 1
-    return flat, values
+    index_dtype = _index_type(keyframes.count * parts * width)[1]     # as the file stores them: no copy
+    out = []
+    for first in range(0, keyframes.count, chunk):
+        keys = range(first, min(first + chunk, keyframes.count))
+        found = []
+        for p, part in enumerate(keyframes.parts):
+            for index, at, sums in driven(binding, keyframes, part, keys):
+                stored = sums.astype(np.float32)
+                mine = (stored != 0) | np.signbit(stored)        # a -0.0 (float32 underflow) is written as is
+                found.append((p * width + index, at[mine], stored[mine]))
+        total = sum(len(at) for _, at, _ in found)
+        if not total:
+            continue
+        flat, values = np.empty(total, dtype=index_dtype), np.empty(total, dtype=np.float32)
+        per_key = np.bincount(np.concatenate([at for _, at, _ in found]) - first, minlength=len(keys))
+        filled = np.concatenate(([0], np.cumsum(per_key)[:-1]))       # the next free slot of each key
+        for offset, at, stored in found:
+            slot = filled[at - first]
+            flat[slot] = at.astype(np.int64) * (parts * width) + offset
+            values[slot] = stored
+            filled[at - first] += 1
+        out.append((flat, values))
+    return out
 
 
-def _output_fields(flat: np.ndarray, values: np.ndarray, count: int, add_view, what: str) -> dict:
-    """The sampler output, `count` floats of which those at `flat` are `values` (all finite,
-    E118): sparse over zeros when that is smaller, dense floats otherwise."""
-    _finite(values, what)
-    nonzero = values != 0
-    index_type, index_dtype = (UNSIGNED_SHORT, np.uint16) if count <= 0xFFFF else (UNSIGNED_INT, np.uint32)
-    stored = int(np.count_nonzero(nonzero))
+def _output_fields(pieces: list[tuple[np.ndarray, np.ndarray]], count: int, add_view, what: str) -> dict:
+    """The sampler output, `count` floats of which those at the pieces' positions are their
+    values (all finite, E118): sparse over zeros when that is smaller, dense floats otherwise."""
+    for _, values in pieces:
+        _finite(values, what)
+    nonzero = [values != 0 for _, values in pieces]
+    index_type, index_dtype = _index_type(count)
+    stored = sum(int(np.count_nonzero(n)) for n in nonzero)
     sparse_size = stored * (4 + np.dtype(index_dtype).itemsize)
     base = dict(componentType=FLOAT, count=int(count), type="SCALAR")
     if stored and sparse_size < count * 4:
-        every = stored == len(values)             # no -0.0 among them: no copy to leave it out
-        indices = add_view((flat if every else flat[nonzero]).astype(index_dtype))
-        data = add_view(values if every else values[nonzero])
+        every = stored == sum(len(values) for _, values in pieces)   # no -0.0 among them: no copy to leave it out
+        indices = add_view([(flat if every else flat[n]).astype(index_dtype, copy=False)
+                            for (flat, _), n in zip(pieces, nonzero)])
+        data = add_view([values if every else values[n] for (_, values), n in zip(pieces, nonzero)])
         return dict(base, sparse={"count": stored,
                                   "indices": {"bufferView": indices, "componentType": index_type},
                                   "values": {"bufferView": data}})
     dense = np.zeros(count, dtype=np.float32)
-    dense[flat] = values
+    for flat, values in pieces:
+        dense[flat] = values
     return dict(base, bufferView=add_view(dense))
+
+
+def _index_type(count: int) -> tuple[int, type]:
+    """A sparse accessor's index component type for an output of `count` floats."""
+    return (UNSIGNED_SHORT, np.uint16) if count <= 0xFFFF else (UNSIGNED_INT, np.uint32)
