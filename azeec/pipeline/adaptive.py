@@ -20,7 +20,7 @@ from azeec.pipeline.tracks import Keyframes, changing_keys, kept, linear_track
 LINEAR_TOLERANCE = 5e-4     # LINEAR: how far a segment may stray; viewers are checked at 1e-3
 _ROUNDING = 2.0 ** -24      # float32 rounding of a stored weight (at most 1)
 _ROUNDS = 24                # at most this many rounds of adding keys where a segment is off
-WINDOW = 1 << 15            # intervals keyed at once
+WINDOW = 1 << 13            # intervals keyed at once
 
 
 def linear_on(timeline: Timeline, t: np.ndarray) -> Keyframes:
@@ -53,7 +53,9 @@ def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> Keyf
     a, b = edges[:-1], edges[1:]
     for w in range(0, len(a), WINDOW):
         keys += _window_keys(curves, a[w:w + WINDOW], b[w:w + WINDOW], tolerance, carry)
-    return linear_on(timeline, _f32_times(np.concatenate(keys)))
+    t = _f32_times(np.concatenate(keys))
+    del keys, parts, edges, a, b        # not held while the tracks are made
+    return linear_on(timeline, t)
 
 
 def _window_keys(curves, a: np.ndarray, b: np.ndarray, tolerance: float, carry: list[float]) -> list[np.ndarray]:
