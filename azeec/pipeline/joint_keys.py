@@ -36,8 +36,10 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
     knots = [0.0, duration] + [k for c in channels.values() for k in c.knots()]
     times = sorted_unique(np.clip(np.array(knots), 0.0, duration).astype(np.float32).astype(np.float64))
     a, b = times[:-1], times[1:]
-    # where no channel is under way, at either end nor at a probe, the bone rests: nothing to check
-    a, b = (x[_moving(channels.values(), a, b)] for x in (a, b))
+    # where no channel is under way, at either end nor at a probe, the bone rests; where every
+    # channel holds, its keys at a and b are the rotation all through: nothing to check
+    check = _moving(channels.values(), a, b) & _changing(channels.values(), a, b)
+    a, b = a[check], b[check]
     def strays(a, b):       # the most a viewer's rotation strays from the curves' in each [a, b]
         u = PROBES[None, :]
         probe = a[:, None] + (b - a)[:, None] * u
@@ -71,6 +73,22 @@ def _moving(channels, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     for curve in channels:
         moving |= curve.support(a) | curve.support(b) | curve.support(probe).reshape(len(a), -1).any(axis=1)
     return moving
+
+
+def _changing(channels, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The intervals (a, b) inside which some channel's ramp changes its weight: elsewhere
+    every envelope, and so every policy's combination of them and its clamp, holds."""
+    changing = np.zeros(len(a), dtype=bool)
+    for curve in channels:
+        spans = np.array([(r.t0, r.t1) for c in curve.sources() for r in c.envelope.ramps if r.v1 != r.v0],
+                         dtype=float).reshape(-1, 2)
+        if not len(spans):
+            continue
+        spans = spans[np.argsort(spans[:, 0], kind="stable")]
+        reach = np.maximum.accumulate(spans[:, 1])          # the latest end of the ramps begun so far
+        begun = np.searchsorted(spans[:, 0], b, "left")      # ramps that begin before b
+        changing |= (begun > 0) & (reach[np.maximum(begun - 1, 0)] > a)
+    return changing
 
 
 def _slerp(qa: np.ndarray, qb: np.ndarray, u: np.ndarray) -> np.ndarray:
