@@ -134,20 +134,18 @@ class MorphCurve:
     def _extremes(self) -> tuple[float, float]:
         """Bounds on the combined weight: the largest sums of positive and of
         negative weights in force at once (a sweep over start and end events)."""
-        def peak(weights_and_spans):
+        def peak(w, a, b):
             """The highest level of a running sum over start (+w) and end (-w) events,
             in time order, ends before starts at the same time."""
-            if not weights_and_spans:
+            if not len(w):
                 return 0.0
-            w, a, b = (np.array(x, dtype=float) for x in zip(*weights_and_spans))
             times, deltas = np.stack([a, b], axis=1).reshape(-1), np.stack([w, -w], axis=1).reshape(-1)
             order = np.lexsort((deltas, times))
             return max(0.0, float(np.max(np.cumsum(deltas[order]))))
-        pool = [(c.weight, c.envelope.start, c.envelope.end) for c in self.own]
-        pool += [(-c.weight, c.envelope.start, c.envelope.end) for c in self.borrowed]
-        high = peak([(w, a, b) for w, a, b in pool if w > 0])
-        low = -peak([(-w, a, b) for w, a, b in pool if w < 0])
-        return low, high
+        (a, b, w), (ba, bb, bw) = (pool.spans for pool in self.pools)
+        a, b, w = np.concatenate([a, ba]), np.concatenate([b, bb]), np.concatenate([w, -bw])   # the antagonist's against it
+        up, down = w > 0, w < 0
+        return -peak(-w[down], a[down], b[down]), peak(w[up], a[up], b[up])
 
     @functools.cached_property
     def _pulls(self) -> tuple[InForce, InForce]:

@@ -125,13 +125,21 @@ def corrective_curves(curves: dict[str, MorphCurve], morphset: MorphSet) -> dict
     return out
 
 
-def _ever_above(curve: CorrectiveCurve, level: float, chunk: int = 4096) -> bool:
+def _ever_above(curve: CorrectiveCurve, level: float, chunk: int = 256) -> bool:
     """Whether the product passes `level` on the samples across its knot intervals: looked
-    for only where every factor is under way (elsewhere it is 0), a chunk at a time, up to
-    the first sample above."""
-    t = _samples(curve)
-    inside = t[curve.support(t)] if len(t) else t
-    return any(np.max(curve.value(inside[k:k + chunk])) > level for k in range(0, len(inside), chunk))
+    for only where every factor is under way (elsewhere it is 0), `chunk` intervals at a
+    time, up to the first sample above (usually in the first few intervals)."""
+    knots = curve.knots()
+    if len(knots) < 2:
+        t = np.array(knots, dtype=float)
+        inside = t[curve.support(t)]
+        return bool(len(inside)) and bool(np.max(curve.value(inside)) > level)
+    for k in range(0, len(knots) - 1, chunk):
+        t = sorted_unique(grid(knots[k:k + chunk + 1], 16).reshape(-1))
+        inside = t[curve.support(t)]
+        if len(inside) and np.max(curve.value(inside)) > level:
+            return True
+    return False
 
 
 def _moves(curve: MorphCurve) -> bool:
