@@ -109,11 +109,13 @@ class RampTable:
     ramps plus the few ramps under way at each time. `eval` asks sorted times.
     """
 
-    def __init__(self, contributions):
-        rows = np.array([(r.t0, r.t1, r.v1 - r.v0, EASE_CODES[r.ease])
-                         for c in contributions for r in c.envelope.ramps if r.v1 != r.v0], dtype=float).reshape(-1, 4)
-        self.t0, self.t1, self.rise = (np.ascontiguousarray(rows[:, k]) for k in range(3))
-        self.ease = rows[:, 3].astype(np.int8)
+    def __init__(self, contributions=(), ramps: np.ndarray | None = None):
+        """From contributions, or from their `ramp_rows` already made."""
+        rows = ramp_rows(contributions) if ramps is None else ramps
+        rows = rows[rows[:, 3] != rows[:, 2]]         # a ramp that does not move adds nothing
+        self.t0, self.t1 = np.ascontiguousarray(rows[:, 0]), np.ascontiguousarray(rows[:, 1])
+        self.rise = rows[:, 3] - rows[:, 2]
+        self.ease = rows[:, 4].astype(np.int8)
         by_end = np.argsort(self.t1, kind="stable")
         self.ends_sorted = self.t1[by_end]
         self.done = np.concatenate(([0.0], np.cumsum(self.rise[by_end])))
@@ -173,6 +175,12 @@ class RampTable:
         if slopes:
             slope = slope + np.bincount(at, weights=np.where(span > 0, rise * df / safe, 0.0), minlength=n)
         return _snap(value), slope
+
+
+def ramp_rows(contributions) -> np.ndarray:
+    """Every ramp of the contributions, in order, as a row (t0, t1, v0, v1, ease code)."""
+    return np.array([(r.t0, r.t1, r.v0, r.v1, EASE_CODES[r.ease]) for c in contributions for r in c.envelope.ramps],
+                    dtype=float).reshape(-1, 5)
 
 
 def _snap(value: np.ndarray) -> np.ndarray:
@@ -254,8 +262,13 @@ class Pool:
         return InForce(a[w < 0], b[w < 0], np.ones(int(np.sum(w < 0))))
 
     @functools.cached_property
+    def ramps(self) -> np.ndarray:
+        """Every ramp of the contributions as a row (t0, t1, v0, v1, ease code), made once."""
+        return ramp_rows(self.items)
+
+    @functools.cached_property
     def table(self) -> RampTable:
-        return RampTable(self.items)
+        return RampTable(ramps=self.ramps)
 
     @functools.cached_property
     def clusters(self) -> tuple[RampTable, list]:

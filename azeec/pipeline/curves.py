@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from azeec.pipeline.combine import InForce, Pool
-from azeec.pipeline.ramps import POLYNOMIAL_EASES, Contribution, back_in_order, in_order, sorted_unique
+from azeec.pipeline.ramps import EASE_CODES, POLYNOMIAL_EASES, Contribution, back_in_order, in_order, sorted_unique
 from azeec.pipeline.tolerances import EPS, MARGIN, ROUNDING
 
 
@@ -87,8 +87,8 @@ class MorphCurve:
 
     @functools.cached_property
     def _knots(self) -> tuple[float, ...]:
-        times = [t for c in self.own + self.borrowed for r in c.envelope.ramps for t in (r.t0, r.t1)]
-        return tuple(sorted_unique(times).tolist())
+        rows = [pool.ramps[:, :2] for pool in self.pools]
+        return tuple(sorted_unique(np.concatenate(rows)).tolist())
 
     def support(self, t: np.ndarray) -> np.ndarray:
         """Which of the sorted times t fall where some contribution is under way
@@ -184,9 +184,10 @@ class MorphCurve:
     @functools.cached_property
     def curved_ramps(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted starts and sorted ends of the ramps no cubic segment reproduces."""
-        spans = [(r.t0, r.t1) for c in self.sources() for r in c.envelope.ramps
-                 if r.ease not in POLYNOMIAL_EASES and r.t1 > r.t0 and r.v1 != r.v0]
-        return np.sort([a for a, _ in spans]), np.sort([b for _, b in spans])
+        rows = np.concatenate([pool.ramps for pool in self.pools])
+        polynomial = np.isin(rows[:, 4], [EASE_CODES[e] for e in POLYNOMIAL_EASES])
+        spans = rows[~polynomial & (rows[:, 1] > rows[:, 0]) & (rows[:, 3] != rows[:, 2])]
+        return np.sort(spans[:, 0]), np.sort(spans[:, 1])
 
     def overlapping_pairs(self):
         """Pairs of its own contributions that overlap in time (where max or priority

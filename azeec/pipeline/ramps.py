@@ -78,9 +78,13 @@ class Envelope:
     in_order: bool = field(init=False)   # the ramps start in time order (motion.py's always do)
 
     def __post_init__(self):
-        self.start, self.end = self.ramps[0].t0, self.ramps[-1].t1
-        starts = [r.t0 for r in self.ramps]
-        self.in_order = all(a <= b for a, b in zip(starts, starts[1:]))
+        ramps = self.ramps
+        self.start, self.end = ramps[0].t0, ramps[-1].t1
+        if len(ramps) == 2:         # most envelopes: an onset and an offset
+            self.in_order = ramps[0].t0 <= ramps[1].t0
+        else:
+            starts = [r.t0 for r in ramps]
+            self.in_order = all(a <= b for a, b in zip(starts, starts[1:]))
 
     def eval_slice(self, t: np.ndarray, side: float = 1.0):
         """(lo, hi, value, slope) over the sorted times t[lo:hi] the envelope
