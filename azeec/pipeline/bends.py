@@ -15,7 +15,7 @@ import numpy as np
 from azeec.pipeline.corrective import CorrectiveCurve
 from azeec.pipeline.curves import MorphCurve
 from azeec.pipeline.ramps import back_in_order, in_order
-from azeec.pipeline.tolerances import BISECT, REACH, ROUNDING
+from azeec.pipeline.tolerances import BISECT, MARGIN, REACH, ROUNDING
 
 CELLS = 16      # cells per knot interval in which a curve's bending (|f''|) is bounded
 SPREAD = 1.5    # f'' strays from the grid's lines by at most this many of its second differences
@@ -195,6 +195,7 @@ def bending(curves, a: np.ndarray, b: np.ndarray):
     u = np.linspace(0.0, 1.0, CELLS + 1)
     for curve in curves:
         rows = np.flatnonzero(curve.support(0.5 * (a + b)))
+        rows = rows[_moves_near(curve, a[rows], b[rows])]
         grid = a[rows, None] + (b - a)[rows, None] * u
         v = curve.value(grid.reshape(-1)).reshape(grid.shape)
         d2 = v[:, :-2] - 2.0 * v[:, 1:-1] + v[:, 2:]
@@ -206,6 +207,18 @@ def bending(curves, a: np.ndarray, b: np.ndarray):
         envelope[rows] = np.maximum(envelope[rows], np.abs(f2) + spread[:, None])
         bends.append(Bend(rows, f2, spread, np.abs(f2).max(axis=1, initial=0.0)))
     return envelope, bends
+
+
+def _moves_near(curve, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The intervals [a, b] that a ramp of the curve (of a factor, for a corrective) moving
+    its weight comes within MARGIN of. Elsewhere every time a probe of the interval sees has
+    the same ramps finished and none under way: the curve is the same number all through,
+    its second differences exactly 0."""
+    starts, reach = curve.moving_ramps
+    if not len(starts):
+        return np.zeros(len(a), dtype=bool)
+    begun = np.searchsorted(starts, b + MARGIN, "right")
+    return (begun > 0) & (reach[np.maximum(begun - 1, 0)] >= a - MARGIN)
 
 
 def cubic_peak(f0: np.ndarray, f1: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from azeec.pipeline.curves import MorphCurve
+from azeec.pipeline.curves import MorphCurve, moving_ramps
 from azeec.pipeline.ramps import Contribution, back_in_order, in_order, sorted_unique
 
 
@@ -57,6 +57,11 @@ class CorrectiveCurve:
     @functools.cached_property
     def _knots(self) -> tuple[float, ...]:
         return tuple(sorted_unique([k for f in self.factors for k in f.knots()]).tolist())
+
+    @functools.cached_property
+    def moving_ramps(self) -> tuple[np.ndarray, np.ndarray]:
+        """Its factors' ramps that move (MorphCurve.moving_ramps), together."""
+        return moving_ramps(np.concatenate([pool.ramps for f in self.factors for pool in f.pools]))
 
     def knots(self) -> list[float]:
         return list(self._knots)

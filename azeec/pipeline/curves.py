@@ -189,6 +189,12 @@ class MorphCurve:
         spans = rows[~polynomial & (rows[:, 1] > rows[:, 0]) & (rows[:, 3] != rows[:, 2])]
         return np.sort(spans[:, 0]), np.sort(spans[:, 1])
 
+    @functools.cached_property
+    def moving_ramps(self) -> tuple[np.ndarray, np.ndarray]:
+        """The starts of the ramps that move its weight, sorted, and the latest end of those
+        begun so far (what a stretch of time can see of them is two searches away)."""
+        return moving_ramps(np.concatenate([pool.ramps for pool in self.pools]))
+
     def overlapping_pairs(self):
         """Pairs of its own contributions that overlap in time (where max or priority
         has something to decide), found lazily."""
@@ -196,6 +202,14 @@ class MorphCurve:
 
     def sources(self) -> tuple[Contribution, ...]:
         return self.own + self.borrowed
+
+
+def moving_ramps(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Of ramp rows (t0, t1, v0, v1, ease), the sorted starts of those that move, and the
+    running maximum of their ends in that order."""
+    spans = rows[rows[:, 3] != rows[:, 2], :2]
+    spans = spans[np.argsort(spans[:, 0], kind="stable")]
+    return spans[:, 0].copy(), np.maximum.accumulate(spans[:, 1]) if len(spans) else spans[:, 1].copy()
 
 
 def ranges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
