@@ -76,7 +76,9 @@ class CorrectiveCurve:
         """The indices of the sorted times t that `support` holds, increasing."""
         at = self.factors[0].support_at(t)
         for f in self.factors[1:]:
-            at = np.intersect1d(at, f.support_at(t), assume_unique=True)
+            also = np.zeros(len(t), dtype=bool)
+            also[f.support_at(t)] = True
+            at = at[also[at]]
         return at
 
     def frames_under_way(self, fps: float) -> int:

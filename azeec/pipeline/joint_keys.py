@@ -40,27 +40,30 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
     # channel holds, its keys at a and b are the rotation all through: nothing to check
     check = _moving(channels.values(), a, b) & _changing(channels.values(), a, b)
     a, b = a[check], b[check]
-    def strays(a, b):       # the most a viewer's rotation strays from the curves' in each [a, b]
+    def strays(a, b, qa, qb):       # the most a viewer's rotation strays from the curves' in each [a, b]
         u = PROBES[None, :]
         probe = a[:, None] + (b - a)[:, None] * u
-        qa, qb = rotation(a)[0], rotation(b)[0]
         exact = rotation(probe.reshape(-1))[0].reshape(*probe.shape, 4)
         worst = np.zeros(len(a))
         for between in (_slerp(qa, qb, u), _nlerp(qa, qb, u)):
             worst = np.maximum(worst, angle_between(between, exact).max(axis=1))
         return worst
 
+    qa, qb = rotation(a)[0], rotation(b)[0]     # the ends' rotations, carried to the halves
     for _ in range(MAX_DEPTH):
         if not len(a):
             break
         # a chunk of intervals at a time: the probes' quaternions are ~30 floats an interval
-        worst = np.concatenate([strays(a[k:k + CHUNK], b[k:k + CHUNK]) for k in range(0, len(a), CHUNK)])
+        worst = np.concatenate([strays(a[k:k + CHUNK], b[k:k + CHUNK], qa[k:k + CHUNK], qb[k:k + CHUNK])
+                                for k in range(0, len(a), CHUNK)])
         bad = (worst > tolerance) & (b - a > 2e-4)
         if not bad.any():
             break
         mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
+        qm = rotation(mid)[0]
         times = sorted_unique(np.concatenate([times, mid]))
         a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
+        qa, qb = np.concatenate([qa[bad], qm]), np.concatenate([qm, qb[bad]])
     q, v = rotation(times)
     keep = changing(q.T)
     return RotationKeys(bone, times[keep], q[keep], {k: x[keep] for k, x in v.items()})
