@@ -9,6 +9,7 @@ import pytest
 
 import jsbridge
 from azeec.compiler import compile_source
+from azeec.pipeline.corrective import CorrectiveCurve
 from azeec.pipeline.keys import LINEAR_TOLERANCE
 from azeec.data.morphset import load_morphset
 from conftest import ROOT
@@ -287,11 +288,16 @@ def test_stopping_after_schedule_reports_what_a_whole_compile_reports(name):
     assert [str(d) for d in whole.diagnostics] == [str(d) for d in lean.diagnostics]
     assert sorted(whole.timeline.curves) == sorted(lean.timeline.curves)
     assert whole.score.duration == lean.score.duration
+    bare = compile_source(text, f"{name}.azee", export=False, keys=False, correctives=False)   # check's
+    assert [str(d) for d in whole.diagnostics] == [str(d) for d in bare.diagnostics]
+    corrective = set(whole.timeline.curves) - set(bare.timeline.curves)
+    assert corrective and all(isinstance(whole.timeline.curves[c], CorrectiveCurve) for c in corrective)
 
 
 def test_a_lean_compile_lets_each_stage_go_and_writes_the_same_file(tmp_path, monkeypatch):
     """The command line's compile (lean): the syntax tree, the score and the curves are let go
     before the file is built, and the file, written piece by piece, is the plain compile's."""
+    import sys
     import weakref
 
     import azeec.compiler as compiler
@@ -299,20 +305,21 @@ def test_a_lean_compile_lets_each_stage_go_and_writes_the_same_file(tmp_path, mo
     from azeec.gltf.container import GlbFile
     text = "big-threatening(no-worries(hot()))\nwith-worry(hot())\n"
     full = compile_source(text, "u.azee")
-    held = {}
+    held, scores = {}, []
     schedule = compiler.schedule
 
     def watched(score, *args):
         timeline = schedule(score, *args)
-        held.update(score=weakref.ref(score), timeline=weakref.ref(timeline), curve=weakref.ref(
-            next(iter(timeline.curves.values()))))
+        scores.append(score)        # a Score takes no weak reference: its count of references tells
+        held.update(timeline=weakref.ref(timeline), curve=weakref.ref(next(iter(timeline.curves.values()))))
         return timeline
     monkeypatch.setattr(compiler, "schedule", watched)
     alive_at_export = []
 
     def clock(stage):
         if stage == "export":
-            alive_at_export.append(sorted(k for k, ref in held.items() if ref() is not None))
+            alive = [k for k, ref in held.items() if ref() is not None]
+            alive_at_export.append(sorted(alive + ["score"] * (sys.getrefcount(scores[0]) > 2)))
         return contextlib.nullcontext()
     lean = compile_source(text, "u.azee", clock=clock, lean=True)
     assert alive_at_export[-1] == []          # the file is built with none of them held
