@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import ast
+import contextlib
 
 import numpy as np
 import pytest
@@ -291,3 +292,40 @@ def test_stopping_after_schedule_reports_what_a_whole_compile_reports(name):
     assert [str(d) for d in whole.diagnostics] == [str(d) for d in bare.diagnostics]
     corrective = set(whole.timeline.curves) - set(bare.timeline.curves)
     assert corrective and all(isinstance(whole.timeline.curves[c], CorrectiveCurve) for c in corrective)
+
+
+def test_a_lean_compile_lets_each_stage_go_and_writes_the_same_file(tmp_path, monkeypatch):
+    """The command line's compile (lean): the syntax tree, the score and the curves are let go
+    before the file is built, and the file, written piece by piece, is the plain compile's."""
+    import sys
+    import weakref
+
+    import azeec.compiler as compiler
+    from azeec.base.output import write_atomic
+    from azeec.gltf.container import GlbFile
+    text = "big-threatening(no-worries(hot()))\nwith-worry(hot())\n"
+    full = compile_source(text, "u.azee")
+    held, scores = {}, []
+    schedule = compiler.schedule
+
+    def watched(score, *args):
+        timeline = schedule(score, *args)
+        scores.append(score)        # a Score takes no weak reference: its count of references tells
+        held.update(timeline=weakref.ref(timeline), curve=weakref.ref(next(iter(timeline.curves.values()))))
+        return timeline
+    monkeypatch.setattr(compiler, "schedule", watched)
+    alive_at_export = []
+
+    def clock(stage):
+        if stage == "export":
+            alive = [k for k, ref in held.items() if ref() is not None]
+            alive_at_export.append(sorted(alive + ["score"] * (sys.getrefcount(scores[0]) > 2)))
+        return contextlib.nullcontext()
+    lean = compile_source(text, "u.azee", clock=clock, lean=True)
+    assert alive_at_export[-1] == []          # the file is built with none of them held
+    assert (lean.module, lean.score, lean.timeline) == (None, None, None)
+    assert lean.duration == full.score.duration and lean.keyframes.count == full.keyframes.count
+    assert isinstance(lean.glb, GlbFile) and len(lean.glb.pieces) > 3
+    assert len(lean.glb) == len(full.glb) and bytes(lean.glb) == full.glb
+    write_atomic(tmp_path / "u.glb", lean.glb)
+    assert (tmp_path / "u.glb").read_bytes() == full.glb

@@ -12,7 +12,7 @@ import functools
 
 import numpy as np
 
-from azeec.pipeline.ramps import EASE_CODES, EASES, Contribution, Envelope
+from azeec.pipeline.ramps import EASE_CODES, EASE_VALUES, EASES, Contribution, Envelope
 from azeec.pipeline.tolerances import EPS, MARGIN, REACH, ROUNDING
 
 
@@ -109,24 +109,46 @@ class RampTable:
     ramps plus the few ramps under way at each time. `eval` asks sorted times.
     """
 
-    def __init__(self, contributions):
-        rows = np.array([(r.t0, r.t1, r.v1 - r.v0, EASE_CODES[r.ease])
-                         for c in contributions for r in c.envelope.ramps if r.v1 != r.v0], dtype=float).reshape(-1, 4)
-        self.t0, self.t1, self.rise = (np.ascontiguousarray(rows[:, k]) for k in range(3))
-        self.ease = rows[:, 3].astype(np.int8)
+    def __init__(self, contributions=(), ramps: np.ndarray | None = None):
+        """From contributions, or from their `ramp_rows` already made."""
+        rows = ramp_rows(contributions) if ramps is None else ramps
+        rows = rows[rows[:, 3] != rows[:, 2]]         # a ramp that does not move adds nothing
+        self.t0, self.t1 = np.ascontiguousarray(rows[:, 0]), np.ascontiguousarray(rows[:, 1])
+        self.rise = rows[:, 3] - rows[:, 2]
+        self.ease = rows[:, 4].astype(np.int8)
         by_end = np.argsort(self.t1, kind="stable")
         self.ends_sorted = self.t1[by_end]
         self.done = np.concatenate(([0.0], np.cumsum(self.rise[by_end])))
+        # the ramps by start, with the latest end among them so far: the ramps a stretch of
+        # time can see are a range of these, found without a pass over every ramp
+        self.by_start = np.argsort(self.t0, kind="stable")
+        self.starts_sorted = self.t0[self.by_start]
+        self.reach = np.maximum.accumulate(self.t1[self.by_start]) if len(self.t0) else self.t1
 
-    def eval(self, t: np.ndarray, side: float):
-        """Value and one-sided slope at sorted times t."""
+    def eval(self, t: np.ndarray, side: float, slopes: bool = True):
+        """Value and one-sided slope at sorted times t (slope None with slopes=False). Each
+        time gets the finished ramps' sum, then the rises of the ramps under way, in the
+        ramps' own order (so a value does not depend on the other times asked)."""
         probe = t + side * EPS
-        value = self.done[np.searchsorted(self.ends_sorted, probe, "right")]
-        slope = np.zeros_like(t)
-        if not len(self.t0):
+        n = len(t)
+        if not n:
+            return probe, (np.zeros_like(t) if slopes else None)
+        first, last = float(probe[0]), float(probe[-1])
+        b0, b1 = np.searchsorted(self.ends_sorted, (first, last), "right")
+        # the ramps finished at each probe (their ends at or before it): b0, plus those of the
+        # ends between whose first probe at or after them is at or before it
+        passed = np.bincount(np.searchsorted(probe, self.ends_sorted[b0:b1], "left"), minlength=n + 1)
+        value = self.done[b0 + np.cumsum(passed[:n])]
+        slope = np.zeros_like(t) if slopes else None
+        # a ramp under way at some probe starts at or before the last and ends after the first
+        k0 = int(np.searchsorted(self.reach, first, "right"))
+        k1 = int(np.searchsorted(self.starts_sorted, last, "right"))
+        if k1 <= k0:
             return _snap(value), slope
-        lo = np.searchsorted(probe, self.t0, "left")     # first time with probe >= t0
-        hi = np.searchsorted(probe, self.t1, "left")     # first time with probe >= t1
+        seen = np.sort(self.by_start[k0:k1])
+        t0, t1 = self.t0[seen], self.t1[seen]
+        lo = np.searchsorted(probe, t0, "left")     # first time with probe >= t0
+        hi = np.searchsorted(probe, t1, "left")     # first time with probe >= t1
         counts = np.maximum(hi - lo, 0)
         total = int(counts.sum())
         if total == 0:
@@ -134,20 +156,31 @@ class RampTable:
         which = np.repeat(np.arange(len(counts)), counts)
         offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
         at = lo[which] + offsets
-        span = self.t1[which] - self.t0[which]
+        start = t0[which]
+        span = t1[which] - start
         safe = np.where(span > 0, span, 1.0)
-        u = np.clip((t[at] - self.t0[which]) / safe, 0.0, 1.0)
-        f, df = np.zeros_like(u), np.zeros_like(u)
-        codes = self.ease[which]
+        u = np.clip((t[at] - start) / safe, 0.0, 1.0)
+        f = np.zeros_like(u)
+        df = np.zeros_like(u) if slopes else None
+        codes = self.ease[seen][which]
         for name, code in EASE_CODES.items():
             sel = codes == code
             if sel.any():
-                f[sel], df[sel] = EASES[name](u[sel])
-        rise = self.rise[which]
-        n = len(t)
+                if slopes:
+                    f[sel], df[sel] = EASES[name](u[sel])
+                else:
+                    f[sel] = EASE_VALUES[name](u[sel])
+        rise = self.rise[seen][which]
         value = value + np.bincount(at, weights=rise * f, minlength=n)
-        slope = slope + np.bincount(at, weights=np.where(span > 0, rise * df / safe, 0.0), minlength=n)
+        if slopes:
+            slope = slope + np.bincount(at, weights=np.where(span > 0, rise * df / safe, 0.0), minlength=n)
         return _snap(value), slope
+
+
+def ramp_rows(contributions) -> np.ndarray:
+    """Every ramp of the contributions, in order, as a row (t0, t1, v0, v1, ease code)."""
+    return np.array([(r.t0, r.t1, r.v0, r.v1, EASE_CODES[r.ease]) for c in contributions for r in c.envelope.ramps],
+                    dtype=float).reshape(-1, 5)
 
 
 def _snap(value: np.ndarray) -> np.ndarray:
@@ -229,8 +262,13 @@ class Pool:
         return InForce(a[w < 0], b[w < 0], np.ones(int(np.sum(w < 0))))
 
     @functools.cached_property
+    def ramps(self) -> np.ndarray:
+        """Every ramp of the contributions as a row (t0, t1, v0, v1, ease code), made once."""
+        return ramp_rows(self.items)
+
+    @functools.cached_property
     def table(self) -> RampTable:
-        return RampTable(self.items)
+        return RampTable(ramps=self.ramps)
 
     @functools.cached_property
     def clusters(self) -> tuple[RampTable, list]:
@@ -253,10 +291,11 @@ class Pool:
     def by_time(self) -> ByTime:
         return ByTime(self.items)
 
-    def net(self, t: np.ndarray, side: float = 1.0):
-        """The contributions combined under the policy, at sorted times t."""
+    def net(self, t: np.ndarray, side: float = 1.0, slopes: bool = True):
+        """The contributions combined under the policy, at sorted times t (with slopes=False,
+        the slope is not computed, under sum: None)."""
         if self.policy == "sum":
-            return self.table.eval(t, side)
+            return self.table.eval(t, side, slopes)
         alone, shared = self.clusters
         value, slope = alone.eval(t, side)
         for a, b, group in shared:

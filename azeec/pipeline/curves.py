@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from azeec.pipeline.combine import InForce, Pool
-from azeec.pipeline.ramps import POLYNOMIAL_EASES, Contribution, back_in_order, in_order, sorted_unique
+from azeec.pipeline.ramps import EASE_CODES, POLYNOMIAL_EASES, Contribution, back_in_order, in_order, sorted_unique
 from azeec.pipeline.tolerances import EPS, MARGIN, ROUNDING
 
 
@@ -35,27 +35,36 @@ class MorphCurve:
         """Its own contributions and its antagonist's, each indexed once."""
         return Pool(self.own, self.policy), Pool(self.borrowed, self.policy)
 
-    def _raw_sorted(self, t: np.ndarray, side: float):
+    def _raw_sorted(self, t: np.ndarray, side: float, slopes: bool = True):
+        """Value and slope on sorted times; with slopes=False the slope is not computed (None)."""
         mine, theirs = self.pools
-        value, slope = mine.net(t, side)
+        value, slope = mine.net(t, side, slopes)
         if self.antagonist is None:
             return value, slope
         if mine.lowers:   # a negative net of its own goes to the antagonist instead
-            probe_v = value if not mine.raises else mine.net(t + side * EPS, side)[0]
+            probe_v = value if not mine.raises else mine.net(t + side * EPS, side, False)[0]
             keep = probe_v > 0
-            value, slope = np.where(keep, value, 0.0), np.where(keep, slope, 0.0)
+            value = np.where(keep, value, 0.0)
+            slope = np.where(keep, slope, 0.0) if slopes else None
         if theirs.lowers:  # the antagonist's deficit comes here
-            bv, bs = theirs.net(t, side)
+            bv, bs = theirs.net(t, side, slopes)
             if theirs.raises:
-                deficit = theirs.net(t + side * EPS, side)[0] < 0
-                bv, bs = np.where(deficit, bv, 0.0), np.where(deficit, bs, 0.0)
-            value, slope = value - bv, slope - bs
+                deficit = theirs.net(t + side * EPS, side, False)[0] < 0
+                bv = np.where(deficit, bv, 0.0)
+                bs = np.where(deficit, bs, 0.0) if slopes else None
+            value = value - bv
+            slope = slope - bs if slopes else None
         return value, slope
 
     def raw(self, t, side: float = 1.0):
         """The combined weight before clamping: own net plus the antagonist's deficit."""
         t, order = in_order(t)
         return back_in_order(order, *self._raw_sorted(t, side))
+
+    def raw_value(self, t) -> np.ndarray:
+        """raw(t)'s value alone."""
+        t, order = in_order(t)
+        return back_in_order(order, self._raw_sorted(t, 1.0, False)[0])[0]
 
     def eval(self, t, side: float = 1.0):
         """Value and one-sided slope of the morph weight as a viewer should show it."""
@@ -69,15 +78,17 @@ class MorphCurve:
         return back_in_order(order, np.clip(value, self.low, self.high), slope)
 
     def value(self, t) -> np.ndarray:
-        return self.eval(t)[0]
+        """eval(t)'s value alone: no slope, and no probe for where the clamp holds."""
+        t, order = in_order(t)
+        return back_in_order(order, np.clip(self._raw_sorted(t, 1.0, False)[0], self.low, self.high))[0]
 
     def knots(self) -> list[float]:
         return list(self._knots)
 
     @functools.cached_property
     def _knots(self) -> tuple[float, ...]:
-        times = [t for c in self.own + self.borrowed for r in c.envelope.ramps for t in (r.t0, r.t1)]
-        return tuple(sorted_unique(times).tolist())
+        rows = [pool.ramps[:, :2] for pool in self.pools]
+        return tuple(sorted_unique(np.concatenate(rows)).tolist())
 
     def support(self, t: np.ndarray) -> np.ndarray:
         """Which of the sorted times t fall where some contribution is under way
@@ -123,20 +134,18 @@ class MorphCurve:
     def _extremes(self) -> tuple[float, float]:
         """Bounds on the combined weight: the largest sums of positive and of
         negative weights in force at once (a sweep over start and end events)."""
-        def peak(weights_and_spans):
+        def peak(w, a, b):
             """The highest level of a running sum over start (+w) and end (-w) events,
             in time order, ends before starts at the same time."""
-            if not weights_and_spans:
+            if not len(w):
                 return 0.0
-            w, a, b = (np.array(x, dtype=float) for x in zip(*weights_and_spans))
             times, deltas = np.stack([a, b], axis=1).reshape(-1), np.stack([w, -w], axis=1).reshape(-1)
             order = np.lexsort((deltas, times))
             return max(0.0, float(np.max(np.cumsum(deltas[order]))))
-        pool = [(c.weight, c.envelope.start, c.envelope.end) for c in self.own]
-        pool += [(-c.weight, c.envelope.start, c.envelope.end) for c in self.borrowed]
-        high = peak([(w, a, b) for w, a, b in pool if w > 0])
-        low = -peak([(-w, a, b) for w, a, b in pool if w < 0])
-        return low, high
+        (a, b, w), (ba, bb, bw) = (pool.spans for pool in self.pools)
+        a, b, w = np.concatenate([a, ba]), np.concatenate([b, bb]), np.concatenate([w, -bw])   # the antagonist's against it
+        up, down = w > 0, w < 0
+        return -peak(-w[down], a[down], b[down]), peak(w[up], a[up], b[up])
 
     @functools.cached_property
     def _pulls(self) -> tuple[InForce, InForce]:
@@ -175,9 +184,16 @@ class MorphCurve:
     @functools.cached_property
     def curved_ramps(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted starts and sorted ends of the ramps no cubic segment reproduces."""
-        spans = [(r.t0, r.t1) for c in self.sources() for r in c.envelope.ramps
-                 if r.ease not in POLYNOMIAL_EASES and r.t1 > r.t0 and r.v1 != r.v0]
-        return np.sort([a for a, _ in spans]), np.sort([b for _, b in spans])
+        rows = np.concatenate([pool.ramps for pool in self.pools])
+        polynomial = np.isin(rows[:, 4], [EASE_CODES[e] for e in POLYNOMIAL_EASES])
+        spans = rows[~polynomial & (rows[:, 1] > rows[:, 0]) & (rows[:, 3] != rows[:, 2])]
+        return np.sort(spans[:, 0]), np.sort(spans[:, 1])
+
+    @functools.cached_property
+    def moving_ramps(self) -> tuple[np.ndarray, np.ndarray]:
+        """The starts of the ramps that move its weight, sorted, and the latest end of those
+        begun so far (what a stretch of time can see of them is two searches away)."""
+        return moving_ramps(np.concatenate([pool.ramps for pool in self.pools]))
 
     def overlapping_pairs(self):
         """Pairs of its own contributions that overlap in time (where max or priority
@@ -186,6 +202,14 @@ class MorphCurve:
 
     def sources(self) -> tuple[Contribution, ...]:
         return self.own + self.borrowed
+
+
+def moving_ramps(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Of ramp rows (t0, t1, v0, v1, ease), the sorted starts of those that move, and the
+    running maximum of their ends in that order."""
+    spans = rows[rows[:, 3] != rows[:, 2], :2]
+    spans = spans[np.argsort(spans[:, 0], kind="stable")]
+    return spans[:, 0].copy(), np.maximum.accumulate(spans[:, 1]) if len(spans) else spans[:, 1].copy()
 
 
 def ranges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

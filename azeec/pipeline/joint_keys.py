@@ -13,6 +13,8 @@ from azeec.pipeline.keys import MAX_DEPTH, PROBES, ROTATION_TOLERANCE, KeyOption
 from azeec.pipeline.ramps import sorted_unique
 from azeec.pipeline.schedule import Timeline
 
+CHUNK = 1 << 14     # intervals checked at once
+
 @dataclass(frozen=True)
 class RotationKeys:
     """One bone's LINEAR keys: times and its rotation (x, y, z, w) in the avatar's axes."""
@@ -34,24 +36,34 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
     knots = [0.0, duration] + [k for c in channels.values() for k in c.knots()]
     times = sorted_unique(np.clip(np.array(knots), 0.0, duration).astype(np.float32).astype(np.float64))
     a, b = times[:-1], times[1:]
-    # where no channel is under way, at either end nor at a probe, the bone rests: nothing to check
-    a, b = (x[_moving(channels.values(), a, b)] for x in (a, b))
-    for _ in range(MAX_DEPTH):
-        if not len(a):
-            break
+    # where no channel is under way, at either end nor at a probe, the bone rests; where every
+    # channel holds, its keys at a and b are the rotation all through: nothing to check
+    check = _moving(channels.values(), a, b) & _changing(channels.values(), a, b)
+    a, b = a[check], b[check]
+    def strays(a, b, qa, qb):       # the most a viewer's rotation strays from the curves' in each [a, b]
         u = PROBES[None, :]
         probe = a[:, None] + (b - a)[:, None] * u
-        qa, qb = rotation(a)[0], rotation(b)[0]
         exact = rotation(probe.reshape(-1))[0].reshape(*probe.shape, 4)
         worst = np.zeros(len(a))
         for between in (_slerp(qa, qb, u), _nlerp(qa, qb, u)):
             worst = np.maximum(worst, angle_between(between, exact).max(axis=1))
+        return worst
+
+    qa, qb = rotation(a)[0], rotation(b)[0]     # the ends' rotations, carried to the halves
+    for _ in range(MAX_DEPTH):
+        if not len(a):
+            break
+        # a chunk of intervals at a time: the probes' quaternions are ~30 floats an interval
+        worst = np.concatenate([strays(a[k:k + CHUNK], b[k:k + CHUNK], qa[k:k + CHUNK], qb[k:k + CHUNK])
+                                for k in range(0, len(a), CHUNK)])
         bad = (worst > tolerance) & (b - a > 2e-4)
         if not bad.any():
             break
         mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
+        qm = rotation(mid)[0]
         times = sorted_unique(np.concatenate([times, mid]))
         a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
+        qa, qb = np.concatenate([qa[bad], qm]), np.concatenate([qm, qb[bad]])
     q, v = rotation(times)
     keep = changing(q.T)
     return RotationKeys(bone, times[keep], q[keep], {k: x[keep] for k, x in v.items()})
@@ -64,6 +76,22 @@ def _moving(channels, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     for curve in channels:
         moving |= curve.support(a) | curve.support(b) | curve.support(probe).reshape(len(a), -1).any(axis=1)
     return moving
+
+
+def _changing(channels, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The intervals (a, b) inside which some channel's ramp changes its weight: elsewhere
+    every envelope, and so every policy's combination of them and its clamp, holds."""
+    changing = np.zeros(len(a), dtype=bool)
+    for curve in channels:
+        spans = np.array([(r.t0, r.t1) for c in curve.sources() for r in c.envelope.ramps if r.v1 != r.v0],
+                         dtype=float).reshape(-1, 2)
+        if not len(spans):
+            continue
+        spans = spans[np.argsort(spans[:, 0], kind="stable")]
+        reach = np.maximum.accumulate(spans[:, 1])          # the latest end of the ramps begun so far
+        begun = np.searchsorted(spans[:, 0], b, "left")      # ramps that begin before b
+        changing |= (begun > 0) & (reach[np.maximum(begun - 1, 0)] > a)
+    return changing
 
 
 def _slerp(qa: np.ndarray, qb: np.ndarray, u: np.ndarray) -> np.ndarray:
