@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from azeec.pipeline.curves import MorphCurve
+from azeec.pipeline.curves import MorphCurve, moving_ramps
 from azeec.pipeline.ramps import Contribution, back_in_order, in_order, sorted_unique
 
 
@@ -47,11 +47,21 @@ class CorrectiveCurve:
         return self.eval(t, side)
 
     def value(self, t) -> np.ndarray:
-        return self.eval(t)[0]
+        """eval(t)'s value alone: the product of the factors' values, in the same order."""
+        t, order = in_order(t)
+        value = np.ones_like(t)
+        for f in self.factors:
+            value = value * f.value(t)
+        return back_in_order(order, value)[0]
 
     @functools.cached_property
     def _knots(self) -> tuple[float, ...]:
         return tuple(sorted_unique([k for f in self.factors for k in f.knots()]).tolist())
+
+    @functools.cached_property
+    def moving_ramps(self) -> tuple[np.ndarray, np.ndarray]:
+        """Its factors' ramps that move (MorphCurve.moving_ramps), together."""
+        return moving_ramps(np.concatenate([pool.ramps for f in self.factors for pool in f.pools]))
 
     def knots(self) -> list[float]:
         return list(self._knots)
@@ -66,7 +76,9 @@ class CorrectiveCurve:
         """The indices of the sorted times t that `support` holds, increasing."""
         at = self.factors[0].support_at(t)
         for f in self.factors[1:]:
-            at = np.intersect1d(at, f.support_at(t), assume_unique=True)
+            also = np.zeros(len(t), dtype=bool)
+            also[f.support_at(t)] = True
+            at = at[also[at]]
         return at
 
     def frames_under_way(self, fps: float) -> int:
