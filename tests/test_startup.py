@@ -4,11 +4,15 @@ settles numpy's BLAS threads before numpy loads; a module a compile has no use f
 that measurably costs a start) is not imported on its way."""
 from __future__ import annotations
 
+import dataclasses
+import importlib
 import json
 import os
 import subprocess
 import sys
 import tomllib
+
+import pytest
 
 from conftest import ROOT
 
@@ -23,7 +27,10 @@ def report(code):
     end(code)
 os._exit = report
 sys.argv = ["azeec", *sys.argv[1:]]
-runpy.run_module("azeec", run_name="__main__")
+try:
+    runpy.run_module("azeec", run_name="__main__")
+except SystemExit as exc:     # argparse's --version, --help and usage errors
+    report(exc.code)
 """
 
 
@@ -45,6 +52,59 @@ def test_a_compile_loads_what_it_uses_and_no_more(tmp_path):
     # multiprocessing: only -j with several files starts workers
     assert not modules & {"difflib", "pygltflib", "matplotlib", "azeec.language.fmt", "azeec.view.server",
                           "multiprocessing", "concurrent.futures"}
+
+
+@pytest.mark.parametrize("args, code", [(["--version"], 0), (["compile", "--help"], 0), ([], 2),
+                                        (["compile", "--rest", "soon", "u.azee"], 2)])
+def test_version_help_and_usage_errors_answer_without_loading_the_pipeline(tmp_path, args, code):
+    """They need argparse only: the pipeline's imports were 110 ms of `azeec --version`."""
+    seen = _run(tmp_path, *args)
+    assert seen["code"] == code
+    modules = set(seen["modules"])
+    assert "azeec.cli.parser" in modules
+    assert not modules & {"numpy", "lark", "azeec.compiler", "azeec.cli.commands", "azeec.pipeline.schedule"}
+
+
+def test_python_starts_in_the_checkouts_venv_without_an_import_hook():
+    """`make setup` installs azeec editable as a path in a .pth file: setuptools' import hook
+    for a flat layout (its finder module, pathlib, importlib.util, urllib) cost every start of
+    the venv 11 ms, `python -c pass` 21 ms against 10 ms."""
+    probe = "import sys; started = sorted(sys.modules); import azeec, json; print(json.dumps([azeec.__file__, started]))"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, cwd="/")
+    where, started = json.loads(done.stdout)
+    assert where == str(ROOT / "azeec" / "__init__.py")
+    assert not [m for m in started if "editable" in m or m in ("pathlib", "importlib.util", "urllib.parse")]
+
+
+# The data classes whose value equality something uses (a `==`, `in`, a dict key), and the
+# classes of their fields; those whose repr is shown, with theirs; and those frozen: the
+# results docs/architecture.md calls frozen, and the compared ones (a hash needs it). Every other class a compile loads is a plain data class,
+# compared by identity, without a generated repr: Python 3.11 builds each generated method
+# with exec (~65 us each), and the 89 classes on a compile's way had 505 of them, ~40 ms of
+# a start; now 139.
+COMPARED = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic", "azeec.base.diagnostics.Label",
+            "azeec.data.combine.Combine", "azeec.data.motions.MotionTemplate", "azeec.pipeline.score.Block",
+            "azeec.data.constraints.MorphConstraint", "azeec.data.constraints.ManualConstraint",
+            "azeec.data.constraints.Motion", "azeec.pipeline.ramps.Ramp", "azeec.pipeline.ramps.Envelope",
+            "azeec.pipeline.ramps.Contribution"}
+SHOWN = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic", "azeec.base.diagnostics.Label"}
+FROZEN = (COMPARED - {"azeec.pipeline.ramps.Ramp", "azeec.pipeline.ramps.Envelope", "azeec.pipeline.ramps.Contribution"}
+          | {"azeec.compiler.Options", "azeec.compiler.Result", "azeec.pipeline.schedule.Timeline",
+             "azeec.gltf.avatar.Avatar"})
+
+
+def test_the_data_classes_a_compile_loads_generate_only_the_methods_it_uses(tmp_path):
+    src = tmp_path / "one.azee"
+    src.write_text("big-threatening(hot())\n")
+    seen = _run(tmp_path, "compile", src, "-o", tmp_path / "one.glb")
+    assert seen["code"] == 0
+    classes = {f"{m}.{name}": c for m in seen["modules"] if m.startswith("azeec")
+               for name, c in vars(importlib.import_module(m)).items()
+               if dataclasses.is_dataclass(c) and isinstance(c, type) and c.__module__ == m}
+    assert len(classes) > 80 and COMPARED | SHOWN | FROZEN <= set(classes)
+    made = {kind: {name for name, c in classes.items() if getattr(c.__dataclass_params__, kind)}
+            for kind in ("eq", "repr", "frozen")}
+    assert made == {"eq": COMPARED, "repr": SHOWN, "frozen": FROZEN}
 
 
 def test_a_misspelt_name_loads_difflib_for_its_hint(tmp_path):

@@ -20,7 +20,7 @@ from azeec.pipeline.ramps import EASE_CODES, POLYNOMIAL_EASES, Contribution, bac
 from azeec.pipeline.tolerances import EPS, MARGIN, ROUNDING
 
 
-@dataclass(frozen=True)
+@dataclass(eq=False, repr=False)
 class MorphCurve:
     morph: str
     own: tuple[Contribution, ...]

@@ -15,7 +15,7 @@ from azeec.pipeline.schedule import Timeline
 
 CHUNK = 1 << 14     # intervals checked at once
 
-@dataclass(frozen=True)
+@dataclass(eq=False, repr=False)
 class RotationKeys:
     """One bone's LINEAR keys: times and its rotation (x, y, z, w) in the avatar's axes."""
     bone: str

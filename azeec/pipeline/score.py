@@ -15,7 +15,7 @@ from azeec.data.constraints import ManualConstraint, MorphConstraint, Motion
 STILL = Motion()     # the motion of a block that has none of its own (a sign, a hold): one, shared
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, repr=False)
 class Block:
     kind: str                 # "face" | "sign" | "hold" | "manual"
     label: str                # AZee block name, child.parent, e.g. "MOUTH" or "hot.SIG"
@@ -36,7 +36,7 @@ class Block:
         return self.end - self.start
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, eq=False, repr=False)
 class Score:
     blocks: tuple[Block, ...]
     duration: float
