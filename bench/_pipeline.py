@@ -111,7 +111,11 @@ def run_stages(text: str, file: str, options=None, output: Path | None = None) -
     from azeec.base.limits import collector_paused
     from azeec.base.output import write_atomic
     from azeec.compiler import Options, compile_source
-    from azeec.language.parse import detect_notation, parser
+    from azeec.language.parse import detect_notation
+    try:
+        from azeec.language.lalr import parser
+    except ImportError:                      # before lalr.py (7a85e2c and older): for paired runs
+        from azeec.language.parse import parser
     options = options or Options()
     clock = StageClock()
     start = time.perf_counter()

@@ -16,8 +16,9 @@ from lark.exceptions import UnexpectedInput
 from azeec.base.diagnostics import CompileError, Span
 from azeec.base.resources import data
 from azeec.language import syntax as ast
-from azeec.language.build import top_level
-from azeec.language.parse import parse, parser
+from azeec.language.syntax import top_level
+from azeec.language.lalr import parser
+from azeec.language.parse import parse
 from azeec.language.reader import TERMINALS, read
 from conftest import ROOT
 

@@ -44,14 +44,25 @@ def _run(tmp_path, *args, **env) -> dict:
 def test_a_compile_loads_what_it_uses_and_no_more(tmp_path):
     src = tmp_path / "one.azee"
     src.write_text("big-threatening(hot())\n")
+    assert _run(tmp_path, "compile", src, "-o", tmp_path / "one.glb")["code"] == 0   # a cold cache parses templates/
     seen = _run(tmp_path, "compile", src, "-o", tmp_path / "one.glb")
     assert seen["code"] == 0 and (tmp_path / "one.glb").stat().st_size > 100_000
     modules = set(seen["modules"])
-    assert {"numpy", "lark", "azeec.compiler", "azeec.gltf.export", "azeec.data.suggestions"} <= modules
+    assert {"numpy", "azeec.compiler", "azeec.gltf.export", "azeec.data.suggestions"} <= modules
     # difflib: only a misspelt name needs it; pygltflib, matplotlib: tests and plots only;
-    # multiprocessing: only -j with several files starts workers
+    # multiprocessing: only -j with several files starts workers; lark: only the vertical
+    # notation and what the quick reader does not take (a syntax error) need it
     assert not modules & {"difflib", "pygltflib", "matplotlib", "azeec.language.fmt", "azeec.view.server",
-                          "multiprocessing", "concurrent.futures"}
+                          "multiprocessing", "concurrent.futures", "lark", "azeec.language.lalr"}
+
+
+@pytest.mark.parametrize("text, code", [("big-threatening\n hot\n", 0), ("big-threatening(hot(),, )\n", 1)])
+def test_lark_loads_for_the_vertical_notation_and_for_a_syntax_error(tmp_path, text, code):
+    src = tmp_path / "one.azee"
+    src.write_text(text)
+    seen = _run(tmp_path, "compile", src, "-o", tmp_path / "one.glb")
+    assert seen["code"] == code
+    assert {"lark", "azeec.language.lalr"} <= set(seen["modules"])
 
 
 @pytest.mark.parametrize("args, code", [(["--version"], 0), (["compile", "--help"], 0), ([], 2),

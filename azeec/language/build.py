@@ -44,7 +44,7 @@ def _leaf(kind: str, token: Token, file: str) -> ast.Expr:
         case "number":
             return _number(token, file)
         case "string":
-            return ast.String(span, _unescape(text[1:-1]))
+            return ast.String(span, ast.unescape(text[1:-1]))
         case "symbol":
             return ast.Symbol(span, text[1:])
         case "ref":
@@ -56,10 +56,6 @@ def _leaf(kind: str, token: Token, file: str) -> ast.Expr:
         case "atom":
             return ast.Atom(span, text[1:])
     raise AssertionError(kind)
-
-
-def _unescape(body: str) -> str:
-    return re.sub(r"\\(.)", lambda m: {"n": "\n", "t": "\t"}.get(m.group(1), m.group(1)), body)
 
 
 def _rule_name(text: str) -> str:
@@ -86,7 +82,7 @@ def _leaf_method(kind: str):
 
 class Functional(Builder):
     def start(self, items):
-        return top_level(items, self.file)
+        return ast.top_level(items, self.file)
 
     def call(self, items):
         name, *args, close = items
@@ -181,22 +177,18 @@ def _vertical_node(node: VerticalItem, children: list, file: str):
         return ast.Arg(text[1:], children[0], span)
     if node.kind in ("rule", "word"):
         head = _rule_name(text)
-        return ast.Apply(span, head, ast.pair_arguments(head, _as_args(children)))
+        return ast.Apply(span, head, ast.pair_arguments(head, ast.as_args(children)))
     if node.kind in ("bone", "site"):
         name, suffix = _split_suffix(node.token, file)
         inline = [_leaf(kind, token, file) if kind != "word" else ast.Apply(_span(file, token), str(token))
                   for kind, token in node.inline]
-        args = ast.pair_arguments(None, suffix + _as_args(inline) + _as_args(children))
+        args = ast.pair_arguments(None, suffix + ast.as_args(inline) + ast.as_args(children))
         return (ast.Bone if node.kind == "bone" else ast.Site)(span, name, args)
     if children:
         raise CompileError(diag.lines_under_value(
             children[0].span if not isinstance(children[0], ast.Arg) else children[0].span,
             what=FRIENDLY_TERMINALS.get(node.token.type, node.token.type)))
     return _leaf(node.kind, node.token, file)
-
-
-def _as_args(nodes) -> list[ast.Arg]:
-    return [n if isinstance(n, ast.Arg) else ast.Arg(None, n, n.span) for n in nodes]
 
 
 SUFFIX = re.compile(r"^([!@][^()]+)\(([^()]*)\)$")
@@ -228,13 +220,3 @@ def _split_suffix(token: Token, file: str) -> tuple[str, list[ast.Arg]]:
 
 
 NUMBER = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
-
-
-def top_level(items, file: str) -> list:
-    """Top-level expressions, with `'name value` read as everywhere else: a named
-    argument there has no rule to belong to (E010)."""
-    args = ast.pair_arguments(None, _as_args(items))
-    stray = [a for a in args if a.name is not None]
-    if stray:
-        raise CompileError([diag.named_argument_outside(a.span, name=a.name) for a in stray])
-    return [a.value for a in args]

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class Comment:
     line: int
     column: int
@@ -102,3 +102,15 @@ class Attached:
                 if id(arg) in self.leading or id(arg) in self.trailing:
                     return True
         return False
+
+
+def code_of(line: str) -> str:
+    """The line up to its `#` comment, if it has one outside a string."""
+    out, quote = [], False
+    for ch in line:
+        if ch == '"':
+            quote = not quote
+        if ch == "#" and not quote:
+            break
+        out.append(ch)
+    return "".join(out)

@@ -15,7 +15,6 @@ import re
 
 from azeec.base.diagnostics import Span
 from azeec.language import syntax as ast
-from azeec.language.build import _unescape
 
 # grammar/functional.lark's terminals, in an order where no two can match at one place: a
 # `:` is always COLON here, and a NAME written `:name` is put together below, where the
@@ -161,7 +160,7 @@ def _leaf(token) -> ast.Expr:
     if kind == "NUMBER":
         return ast.Number(span, float(text), text)
     if kind == "STRING":
-        return ast.String(span, _unescape(text[1:-1]))
+        return ast.String(span, ast.unescape(text[1:-1]))
     return {"SYMBOL": ast.Symbol, "REF": ast.Ref, "ATOM": ast.Atom}[kind](span, text[1:])
 
 

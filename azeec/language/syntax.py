@@ -11,9 +11,11 @@ notations cannot drift apart.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, fields
 
-from azeec.base.diagnostics import Span
+from azeec.base.diagnostics import CompileError, Span
+from azeec.base.diagnostics import codes as diag
 
 
 def _by_fields(node):
@@ -220,3 +222,22 @@ def describe(node: Expr) -> str:
         case Apply():
             return f"{node.name}(...)" if node.args else node.name
     return type(node).__name__
+
+
+def as_args(nodes) -> list[Arg]:
+    return [n if isinstance(n, Arg) else Arg(None, n, n.span) for n in nodes]
+
+
+def top_level(items, file: str) -> list:
+    """Top-level expressions, with `'name value` read as everywhere else: a named
+    argument there has no rule to belong to (E010)."""
+    args = pair_arguments(None, as_args(items))
+    stray = [a for a in args if a.name is not None]
+    if stray:
+        raise CompileError([diag.named_argument_outside(a.span, name=a.name) for a in stray])
+    return [a.value for a in args]
+
+
+def unescape(body: str) -> str:
+    """A string literal's text: `\\n` and `\\t` are a line break and a tab, `\\x` is x."""
+    return re.sub(r"\\(.)", lambda m: {"n": "\n", "t": "\t"}.get(m.group(1), m.group(1)), body)
