@@ -15,7 +15,6 @@ from lark.exceptions import UnexpectedInput
 
 from azeec.base.diagnostics import CompileError, Span
 from azeec.base.resources import data
-from azeec.language import syntax as ast
 from azeec.language.syntax import top_level
 from azeec.language.lalr import parser
 from azeec.language.parse import parse
