@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import jsbridge
 from conftest import run_cli
@@ -544,3 +546,12 @@ def test_random_curves_do_clamp():
     from randomcurves import random_timeline
     warned = sum(len(reference_clamp_warnings(c)) for seed in range(150) for c in random_timeline(seed).curves.values())
     assert warned >= 100
+
+
+@settings(max_examples=2000, deadline=None, derandomize=True, database=None)
+@given(st.floats(allow_nan=False) | st.integers(-2 ** 30, 2 ** 30).map(lambda n: n / 2 ** 25 + 2 ** -50))
+def test_f32_rounds_times_as_numpy_does(t):
+    """motion.f32 packs with struct for speed; the file's times are numpy's float32."""
+    from azeec.pipeline.motion import f32
+    with np.errstate(over="ignore"):
+        assert f32(t) == float(np.float32(t))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,9 +27,16 @@ from azeec.pipeline.score import Block
 MIN_PHASE = 1.0 / 60.0
 
 
+_FLOAT32 = struct.Struct("<f")
+
+
 def f32(t: float) -> float:
-    """Times as the file stores them, so keys land exactly on ramp ends."""
-    return float(np.float32(t))
+    """Times as the file stores them, so keys land exactly on ramp ends: a float32, rounded as
+    numpy rounds (a C cast), by struct, which takes a quarter of numpy's time for one number."""
+    try:
+        return _FLOAT32.unpack(_FLOAT32.pack(t))[0]
+    except OverflowError:     # beyond float32's range, where numpy gives inf
+        return float(np.float32(t))
 
 
 @dataclass(eq=False, repr=False)
