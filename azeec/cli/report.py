@@ -69,15 +69,31 @@ def shown_as(diagnostic: Diagnostic, sources: Sources | None = None) -> str:
     return as_json(diagnostic) if _format["json"] else render(diagnostic, sources)
 
 
+WRITE_CHARS = 1 << 16    # what report() gathers before a write
+
+
 def report(diagnostics: list[Diagnostic], sources: Sources | None = None, quiet: bool = False) -> None:
-    """Print each diagnostic (warnings too, unless quiet) on the standard error."""
+    """Print each diagnostic (warnings too, unless quiet) on the standard error, a few
+    thousand lines to a write: stderr is line-buffered, and a write a line was a tenth of
+    `azeec check` of 8,000 warnings."""
     try:
+        pending: list[str] = []
+        size = 0
         for d in diagnostics:
             if quiet and not d.is_error:
                 if _held:
                     _held[-1].warnings += d.severity is Severity.WARNING
                 continue
-            _err(shown_as(d, sources), d)
+            if _held:
+                _err(shown_as(d, sources), d)
+                continue
+            pending.append(text := shown_as(d, sources) + "\n")
+            size += len(text)
+            if size >= WRITE_CHARS:
+                sys.stderr.write("".join(pending))
+                pending, size = [], 0
+        if pending:
+            sys.stderr.write("".join(pending))
     except (OSError, ValueError):   # nobody can read the diagnostics; the exit status still says
         try:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stderr.fileno())
