@@ -64,8 +64,8 @@ def with_lists(inputs: list[Path]) -> tuple[list[Path], list[Path]]:
             data = read_input(name[1:], MAX_FILE_BYTES, "input list")
         except CompileError as error:
             for diagnostic in error.diagnostics:
-                report.fail(diagnostic, 2)
-            raise SystemExit(2) from None
+                report.fail(diagnostic, report.EXIT_USAGE)
+            raise SystemExit(report.EXIT_USAGE) from None
         names = data.split(b"\0") if b"\0" in data else data.splitlines()
         out += [Path(os.fsdecode(n)) for n in names if n.strip()]
         lists.append(Path(name[1:]))

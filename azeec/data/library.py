@@ -52,9 +52,6 @@ class Library:
     builtin_files: frozenset[str] = frozenset()
     diagnostics: list[Diagnostic] = field(default_factory=list)   # warnings found while loading
 
-    def names(self) -> list[str]:
-        return sorted(set(self.rules) | set(self.signs))
-
     def sign(self, name: str) -> Sign | None:
         """A lexical sign by its gloss, folding case and accents (`Irak` = `irak`)."""
         found = self.signs.get(name)

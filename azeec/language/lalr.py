@@ -78,15 +78,15 @@ def run(source: str, file: str, notation: str) -> list[ast.Expr]:
             found = parsed.parse(source)
     except UnexpectedInput as exc:
         raise CompileError(_syntax_error(exc, source, file, notation)) from None
-    except DedentError as exc:
-        line = _dedent_line(source, str(exc))
+    except DedentError:
+        line = _dedent_line(source)
         raise CompileError(diag.bad_indentation(Span(file, line, 1, line, 2) if line else None)) from None
     if notation == "vertical":
         return ast.top_level([vertical_to_ast(i, file) for i in found], file)
     return found
 
 
-def _dedent_line(source: str, message: str) -> int | None:
+def _dedent_line(source: str) -> int | None:
     """Lark's DedentError gives no position; find the first inconsistent line."""
     stack = [0]
     for number, line in enumerate(source.splitlines(), 1):

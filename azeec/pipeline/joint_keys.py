@@ -83,13 +83,10 @@ def _changing(channels, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     every envelope, and so every policy's combination of them and its clamp, holds."""
     changing = np.zeros(len(a), dtype=bool)
     for curve in channels:
-        spans = np.array([(r.t0, r.t1) for c in curve.sources() for r in c.envelope.ramps if r.v1 != r.v0],
-                         dtype=float).reshape(-1, 2)
-        if not len(spans):
+        starts, reach = curve.moving_ramps                  # reach: the latest end of the ramps begun so far
+        if not len(starts):
             continue
-        spans = spans[np.argsort(spans[:, 0], kind="stable")]
-        reach = np.maximum.accumulate(spans[:, 1])          # the latest end of the ramps begun so far
-        begun = np.searchsorted(spans[:, 0], b, "left")      # ramps that begin before b
+        begun = np.searchsorted(starts, b, "left")           # ramps that begin before b
         changing |= (begun > 0) & (reach[np.maximum(begun - 1, 0)] > a)
     return changing
 
