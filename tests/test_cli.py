@@ -1,9 +1,14 @@
 """The command line as a user meets it: help, exit codes, diagnostics."""
 from __future__ import annotations
 
+import argparse
 import re
 
+import pytest
+
 from azeec import __version__
+from azeec.cli.commands import COMMANDS
+from azeec.cli.parser import COMMANDS as NAMES, build_parser, parse
 from conftest import run_cli
 
 DIAGNOSTIC = re.compile(r"^(?P<file>[^:\n]+):(?P<line>\d+):(?P<col>\d+): (?P<sev>error|warning)\[(?P<code>[EW]\d{3})\]: ",
@@ -33,6 +38,27 @@ def test_usage_errors_exit_2():
     assert run_cli("compile").returncode == 2
     assert run_cli("frobnicate").returncode == 2
     assert run_cli("compile", "x.azee", "--sample", "-3").returncode == 2
+
+
+def test_a_commands_own_parser_reads_it_as_the_whole_parser_does(capsys):
+    """A run builds only the parser of the command it names: the same commands as the
+    dispatcher's, and the same reading, help and usage errors."""
+    whole = build_parser()
+    assert set(NAMES) == set(COMMANDS) == set(next(a for a in whole._actions if a.dest == "command").choices)
+    for argv in (["compile", "a.azee", "-o", "a.glb", "b.azee", "--rest", "1", "-j", "2", "--no-progress"],
+                 ["check", "a.azee", "--diagnostics", "json"], ["fmt", "a.azee", "--to", "vertical"],
+                 ["view", "a.azee", "--port", "0"], ["rules", "--check"], ["morphs"], ["avatar-check", "x.glb"],
+                 ["plot", "a.azee", "--blinks"]):
+        assert vars(parse(build_parser(argv), argv)) == vars(parse(whole, argv)), argv
+        shown = []
+        for parser in (build_parser([argv[0]]), whole):
+            with pytest.raises(SystemExit):
+                parser.parse_args([argv[0], "--help"])
+            with pytest.raises(SystemExit):
+                parser.parse_args([argv[0], "--no-such-option"])
+            shown.append(capsys.readouterr())
+        assert shown[0] == shown[1] and "usage: azeec " + argv[0] in shown[0].out, argv
+    assert isinstance(build_parser(["--version"]), argparse.ArgumentParser)
 
 
 def test_malformed_file_gives_location_caret_and_exit_1(tmp_path):

@@ -20,12 +20,12 @@ import os
 import pickle
 import stat
 import sys
-import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TypeVar
 
 from azeec import __version__
+from azeec.base.output import new_temporary
 
 T = TypeVar("T")
 
@@ -160,7 +160,7 @@ def _store(name: str, value) -> None:
         body = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
         if len(body) > MAX_ENTRY_BYTES:
             return
-        fd, tmp = tempfile.mkstemp(dir=where, suffix=".tmp")
+        fd, tmp = new_temporary(where)
         with os.fdopen(fd, "wb") as handle:
             handle.write(_tag(secret, name, body))
             handle.write(body)

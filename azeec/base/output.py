@@ -14,7 +14,6 @@ import errno
 import os
 import signal
 import stat
-import tempfile
 import threading
 from collections.abc import Iterable
 from contextlib import contextmanager
@@ -93,6 +92,19 @@ Data = bytes | Iterable[bytes]
 written piece by piece, gltf.container.GlbFile)."""
 
 
+def new_temporary(folder: str | Path, prefix: str = ".azeec-", suffix: str = ".tmp") -> tuple[int, str]:
+    """A new file of this user's (0600) in folder, opened for writing, and its absolute path, as
+    tempfile.mkstemp makes one; without tempfile and random, 0.8 ms of a one-sign compile."""
+    folder = os.path.abspath(folder)
+    for _ in range(100):
+        path = os.path.join(folder, f"{prefix}{os.urandom(6).hex()}{suffix}")
+        try:
+            return os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o600), path
+        except FileExistsError:
+            continue
+    raise FileExistsError(errno.EEXIST, "no unused temporary file name", folder)
+
+
 def _pieces(data: Data):
     return (data,) if isinstance(data, (bytes, bytearray, memoryview)) else data
 
@@ -163,7 +175,7 @@ def _stage(path: Path, target: Path, data: Data, existing: os.stat_result | None
         if _ABORTED:
             raise OSError(errno.EINTR, "interrupted", str(path))
         try:   # a short name: the target's own name may be 255 bytes already
-            fd, tmp = tempfile.mkstemp(prefix=".azeec-", suffix=".tmp", dir=folder)
+            fd, tmp = new_temporary(folder)
         except OSError as exc:   # name the output, not the temporary file
             raise OSError(exc.errno, exc.strerror, str(path)) from None
         _LIVE.add(tmp)

@@ -90,8 +90,9 @@ def _stdout_failed(exc: OSError) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    report.use("json" if json_requested(sys.argv[1:] if argv is None else argv) else "text")
+    given = sys.argv[1:] if argv is None else argv
+    parser = build_parser(given)
+    report.use("json" if json_requested(given) else "text")
     args = parse(parser, argv)
     if args.command is None:
         parser.print_help(sys.stderr)

@@ -131,7 +131,13 @@ def _port(text: str) -> int:
     return value
 
 
-def build_parser() -> argparse.ArgumentParser:
+COMMANDS = ("compile", "plot", "check", "avatar-check", "view", "rules", "morphs", "fmt")
+
+
+def build_parser(argv: list[str] = ()) -> argparse.ArgumentParser:
+    """The parser of every command; or, when argv begins with a command's name, of that one
+    alone, which reads it the same (the others' options were 2.3 ms of a one-sign compile)."""
+    only = argv[0] if argv and argv[0] in COMMANDS else None
     parser = Parser(
         prog="azeec", description="Compile AZee descriptions of sign-language utterances into glTF 2.0 "
         "facial animation.", epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -172,6 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
                        f"{'compiled' if verb == 'compile' else 'checked'} (default: when it is a terminal)")
 
     def command(name, **kw):
+        if only not in (None, name):
+            return None
         epilog = BATCH_EPILOG if name in ("compile", "check") else EPILOG
         p = sub.add_parser(name, epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter, **kw)
         p.add_argument("--diagnostics", choices=FORMATS, default="text",
@@ -180,96 +188,104 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     p = command("compile", help="compile .azee files to .glb animations")
-    p.add_argument("input", type=Path, nargs="+", help="one or more .azee files; each is compiled on its own, and "
-                   "one file's errors do not stop the others. @LIST: the files LIST names, one per line "
-                   "(or NUL-separated, as find -print0 writes)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("-o", "--output", metavar="OUT", help="output .glb, or .gltf for one JSON file with the "
-                       "buffer embedded; a folder (existing, or ending in /) gets <input name>.glb (default: beside "
-                       "the input). With several inputs only a folder")
-    where.add_argument("-d", "--output-dir", type=Path, metavar="DIR", help="write each output into the existing "
-                       "folder DIR: <input name>.glb (the same as -o DIR/)")
-    p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
-                   help="linear (default): LINEAR keys placed where the curves need them, within 5e-4 of the "
-                   "scheduled weights, which every glTF importer plays as written; cubic: CUBICSPLINE keys, "
-                   "exact for cubic eases and fewer, for players known to honour their tangents (Blender's "
-                   "importer does not)")
-    p.add_argument("--sample", type=_positive, metavar="FPS",
-                   help="LINEAR keys at a fixed frame rate instead (not within 5e-4 between frames)")
-    p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
-                   "the built-in bust")
-    profile_options(p)
-    p.add_argument("--name", type=_text, default="utterance", help="animation name in the file (default: utterance)")
-    p.add_argument("--emit-score", metavar="JSON",
-                   help="also write the timed blocks and every morph's keys, traced to their rules (a folder gets "
-                   "<input name>.score.json; with several inputs only a folder)")
-    deps = p.add_mutually_exclusive_group()
-    deps.add_argument("--depfile", metavar="FILE", help="also write a Make rule: the outputs depend on every file "
-                      "the compile read (the input, --rules, --lexicon, --combine, --avatar and its buffers, "
-                      "--profile-file); with several inputs, one rule per input in FILE")
-    deps.add_argument("-MD", dest="md", action="store_true", help="also write that rule beside each output, "
-                      "as OUT.d (out/x.glb: out/x.d), as gcc -MD does")
-    batch_options(p, "compile")
-    schedule_options(p)
-    source_options(p)
+    if p is not None:
+        p.add_argument("input", type=Path, nargs="+", help="one or more .azee files; each is compiled on its own, and "
+                       "one file's errors do not stop the others. @LIST: the files LIST names, one per line "
+                       "(or NUL-separated, as find -print0 writes)")
+        where = p.add_mutually_exclusive_group()
+        where.add_argument("-o", "--output", metavar="OUT", help="output .glb, or .gltf for one JSON file with the "
+                           "buffer embedded; a folder (existing, or ending in /) gets <input name>.glb (default: "
+                           "beside the input). With several inputs only a folder")
+        where.add_argument("-d", "--output-dir", type=Path, metavar="DIR", help="write each output into the existing "
+                           "folder DIR: <input name>.glb (the same as -o DIR/)")
+        p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
+                       help="linear (default): LINEAR keys placed where the curves need them, within 5e-4 of the "
+                       "scheduled weights, which every glTF importer plays as written; cubic: CUBICSPLINE keys, "
+                       "exact for cubic eases and fewer, for players known to honour their tangents (Blender's "
+                       "importer does not)")
+        p.add_argument("--sample", type=_positive, metavar="FPS",
+                       help="LINEAR keys at a fixed frame rate instead (not within 5e-4 between frames)")
+        p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
+                       "the built-in bust")
+        profile_options(p)
+        p.add_argument("--name", type=_text, default="utterance",
+                       help="animation name in the file (default: utterance)")
+        p.add_argument("--emit-score", metavar="JSON",
+                       help="also write the timed blocks and every morph's keys, traced to their rules (a folder gets "
+                       "<input name>.score.json; with several inputs only a folder)")
+        deps = p.add_mutually_exclusive_group()
+        deps.add_argument("--depfile", metavar="FILE", help="also write a Make rule: the outputs depend on every file "
+                          "the compile read (the input, --rules, --lexicon, --combine, --avatar and its buffers, "
+                          "--profile-file); with several inputs, one rule per input in FILE")
+        deps.add_argument("-MD", dest="md", action="store_true", help="also write that rule beside each output, "
+                          "as OUT.d (out/x.glb: out/x.d), as gcc -MD does")
+        batch_options(p, "compile")
+        schedule_options(p)
+        source_options(p)
 
     p = command("plot", help="draw each active morph's weight over time, with the blocks under it (needs matplotlib)")
-    p.add_argument("input", type=Path)
-    p.add_argument("-o", "--output", metavar="OUT", help="output .png; a folder (existing, or ending in /) gets "
-                   "<input name>.png (default: beside the input)")
-    schedule_options(p)
-    source_options(p)
+    if p is not None:
+        p.add_argument("input", type=Path)
+        p.add_argument("-o", "--output", metavar="OUT", help="output .png; a folder (existing, or ending in /) gets "
+                       "<input name>.png (default: beside the input)")
+        schedule_options(p)
+        source_options(p)
 
     p = command("check", help="report diagnostics only")
-    p.add_argument("inputs", type=Path, nargs="+", help="one or more .azee files, or @LIST: the files LIST "
-                   "names, one per line (or NUL-separated)")
-    batch_options(p, "check")
-    schedule_options(p)
-    source_options(p)
+    if p is not None:
+        p.add_argument("inputs", type=Path, nargs="+", help="one or more .azee files, or @LIST: the files LIST "
+                       "names, one per line (or NUL-separated)")
+        batch_options(p, "check")
+        schedule_options(p)
+        source_options(p)
 
     p = command("avatar-check", help="which AZee morphs an avatar shows exactly, approximately or not")
-    p.add_argument("avatar", type=Path, help=".glb or .gltf")
-    p.add_argument("--json", action="store_true", help="machine-readable output")
-    profile_options(p)
+    if p is not None:
+        p.add_argument("avatar", type=Path, help=".glb or .gltf")
+        p.add_argument("--json", action="store_true", help="machine-readable output")
+        profile_options(p)
 
     p = command("view", help="play the animation in a local page, with its score under it; reloads on save",
                        description="Compile, then serve a page on 127.0.0.1 that plays the animation on the "
                        "avatar with its score's blocks and curves under it, and recompiles whenever the input or "
                        "a file it depends on is saved. Ctrl-C stops it.")
-    p.add_argument("input", type=Path)
-    p.add_argument("--port", type=_port, default=None, metavar="P",
-                   help="port on 127.0.0.1 (default 8130; 0 picks a free one)")
-    p.add_argument("--static", metavar="OUT.html",
-                   help="write one self-contained page (animation and score inside) instead of serving; a folder "
-                   "(existing, or ending in /) gets <input name>.html")
-    p.add_argument("--open", action="store_true", help="open the page in the default browser")
-    p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
-                   help="the keys, as compile: linear (default) or cubic (CUBICSPLINE)")
-    p.add_argument("--sample", type=_positive, metavar="FPS", help="LINEAR keys resampled at FPS, as compile")
-    p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
-                   "the built-in bust")
-    profile_options(p)
-    p.add_argument("--name", default="utterance", help="animation name in the file (default: utterance)")
-    schedule_options(p)
-    source_options(p)
+    if p is not None:
+        p.add_argument("input", type=Path)
+        p.add_argument("--port", type=_port, default=None, metavar="P",
+                       help="port on 127.0.0.1 (default 8130; 0 picks a free one)")
+        p.add_argument("--static", metavar="OUT.html",
+                       help="write one self-contained page (animation and score inside) instead of serving; a folder "
+                       "(existing, or ending in /) gets <input name>.html")
+        p.add_argument("--open", action="store_true", help="open the page in the default browser")
+        p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
+                       help="the keys, as compile: linear (default) or cubic (CUBICSPLINE)")
+        p.add_argument("--sample", type=_positive, metavar="FPS", help="LINEAR keys resampled at FPS, as compile")
+        p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
+                       "the built-in bust")
+        profile_options(p)
+        p.add_argument("--name", default="utterance", help="animation name in the file (default: utterance)")
+        schedule_options(p)
+        source_options(p)
 
     p = command("rules", help="list the rules, their parameters and what they do")
-    p.add_argument("--check", action="store_true", help="check every rule (the built-in ones and --rules files), "
-                   "used or not, and report what is wrong; exit 1 on errors")
-    p.add_argument("--rules", action="append", type=Path, default=[], metavar="FILE",
-                   help="extra AZee rule definitions (.azee); may repeat")
-    p.add_argument("--lexicon", action="append", type=Path, default=[], metavar="FILE",
-                   help="extra lexicon of signs and durations (TOML); may repeat")
-    p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
+    if p is not None:
+        p.add_argument("--check", action="store_true", help="check every rule (the built-in ones and --rules files), "
+                       "used or not, and report what is wrong; exit 1 on errors")
+        p.add_argument("--rules", action="append", type=Path, default=[], metavar="FILE",
+                       help="extra AZee rule definitions (.azee); may repeat")
+        p.add_argument("--lexicon", action="append", type=Path, default=[], metavar="FILE",
+                       help="extra lexicon of signs and durations (TOML); may repeat")
+        p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
     command("morphs", help="list the morph set")
 
     p = command("fmt", help="print an .azee file in the vertical or functional notation")
-    p.add_argument("input", type=Path)
-    p.add_argument("--to", choices=("vertical", "functional"), required=True, help="the notation to print")
-    p.add_argument("--notation", choices=("auto", "functional", "vertical"), default="auto",
-                   help="AZee notation of the input (default: detected)")
-    p.add_argument("-o", "--output", metavar="OUT", help="write here instead of the standard output; a folder "
-                   "(existing, or ending in /) gets <input name>.azee")
+    if p is not None:
+        p.add_argument("input", type=Path)
+        p.add_argument("--to", choices=("vertical", "functional"), required=True, help="the notation to print")
+        p.add_argument("--notation", choices=("auto", "functional", "vertical"), default="auto",
+                       help="AZee notation of the input (default: detected)")
+        p.add_argument("-o", "--output", metavar="OUT", help="write here instead of the standard output; a folder "
+                       "(existing, or ending in /) gets <input name>.azee")
     return parser
 
 

@@ -5,7 +5,6 @@ import dataclasses
 import functools
 import itertools
 import re
-import tomllib
 from dataclasses import dataclass, field
 
 from azeec.base import cache
@@ -13,6 +12,7 @@ from azeec.base.diagnostics import CompileError, Span
 from azeec.base.diagnostics import codes as diag
 from azeec.base.resources import data
 from azeec.data.suggestions import nearest
+from azeec.data.tomlfile import loads
 
 
 @dataclass(eq=False, repr=False)
@@ -97,8 +97,8 @@ def load_morphset(name: str = "azee94") -> MorphSet:
 
 def parse_morphset(text: str, file: str) -> MorphSet:
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+        doc = loads(text)
+    except ValueError as exc:
         raise CompileError(diag.malformed_morph_set(Span(file, 1, 1), exc=exc)) from None
     morphs = []
     for entry in doc.get("morph", []):
@@ -136,8 +136,8 @@ def expand(pattern: str) -> list[str]:
 def parse_correctives(text: str, file: str, morphset: MorphSet) -> tuple[Corrective, ...]:
     """`[corrective."AU1+AU4"] aus = ["AU1", "AU4"]` entries, each naming morphs of the set."""
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+        doc = loads(text)
+    except ValueError as exc:
         raise CompileError(diag.malformed_correctives(Span(file, 1, 1), exc=exc)) from None
     out = []
     for name, entry in doc.get("corrective", {}).items():

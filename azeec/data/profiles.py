@@ -13,7 +13,6 @@ plan.py chooses a profile for each mesh node of one avatar and resolves every mo
 from __future__ import annotations
 
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -21,7 +20,7 @@ from azeec.base import cache
 from azeec.base.diagnostics import CompileError
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_GAIN, MAX_PROFILE_BYTES, read_text
-from azeec.data.tomlfile import unknown_keys
+from azeec.data.tomlfile import loads, unknown_keys
 from azeec.data.morphset import MorphSet, load_morphset
 from azeec.base.resources import data
 
@@ -147,8 +146,8 @@ def parse_profile(text: str, source: str, morphset: MorphSet | None = None, user
     def bad(message: str):
         return CompileError(diag.profile_problem(source=source, message=message))
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+        doc = loads(text)
+    except ValueError as exc:
         raise bad(f"not valid TOML: {exc}") from None
     if user:
         problems = unknown_keys(doc, PROFILE_KEYS, text, source, diag.unknown_profile_key, "a profile")

@@ -3,17 +3,22 @@ a diagnostic at its line, never a traceback or a key passed over in silence."""
 from __future__ import annotations
 
 import re
-import tomllib
 
 from azeec.base.diagnostics import CompileError, Diagnostic, Message, Span
 from azeec.base.diagnostics import codes as diag
 from azeec.data.suggestions import did_you_mean
 
 
+def loads(text: str) -> dict:
+    """tomllib.loads; a malformed document raises its TOMLDecodeError, a ValueError."""
+    import tomllib   # lazy: a compile with a warm cache reads no TOML, and tomllib was 1.4 ms of its start
+    return tomllib.loads(text)
+
+
 def parse_toml(text: str, file: str, malformed: Message = diag.malformed_lexicon_toml) -> dict:
     try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+        return loads(text)
+    except ValueError as exc:
         line = getattr(exc, "lineno", None)
         col = getattr(exc, "colno", None)
         if line is None:   # Python < 3.14: the position is only in the message

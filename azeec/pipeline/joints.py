@@ -11,17 +11,18 @@ from __future__ import annotations
 import functools
 import math
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from azeec.base import cache
 from azeec.base.diagnostics import CompileError, Diagnostic
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_PROFILE_BYTES, read_text
 from azeec.base.resources import data
 from azeec.data.constraints import ManualConstraint, MorphConstraint
+from azeec.data.tomlfile import loads
 from azeec.pipeline.curves import MorphCurve
 from azeec.pipeline.ramps import Contribution, Envelope, Ramp
 
@@ -53,7 +54,13 @@ class JointTable:
 
 @functools.cache
 def load_joints() -> JointTable:
-    doc = tomllib.loads(data("morphsets").joinpath("joints.toml").read_text("utf-8"))
+    """morphsets/joints.toml, checked once and then read from the cache."""
+    text = data("morphsets").joinpath("joints.toml").read_text("utf-8")
+    return cache.cached("joints", [("morphsets/joints.toml", text)], lambda: _read_joints(text), JointTable)
+
+
+def _read_joints(text: str) -> JointTable:
+    doc = loads(text)
     channels = {name: Channel(name, c["bone"], c["axis"], float(c["range"])) for name, c in doc["channels"].items()}
     for c in channels.values():
         if c.bone not in BONES or c.axis not in AXES or c.range <= 0:
@@ -200,8 +207,8 @@ def find_rig(gltf: dict, profile_file=None) -> Rig:
     nodes = gltf.get("nodes") or []
     if profile_file is not None:
         try:    # read as every input is (regular, size-limited, never waiting on a FIFO)
-            doc = tomllib.loads(read_text(profile_file, "profile file", MAX_PROFILE_BYTES)).get("joints")
-        except (CompileError, tomllib.TOMLDecodeError):
+            doc = loads(read_text(profile_file, "profile file", MAX_PROFILE_BYTES)).get("joints")
+        except (CompileError, ValueError):
             doc = None          # the profile's own reading reports it (E311, E312)
         if isinstance(doc, dict) and doc:
             named = {}
