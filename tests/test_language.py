@@ -85,6 +85,20 @@ def test_named_arguments_in_the_published_layout_inside_azop_sync_and_key(tmp_pa
     assert load_library((), (rules,)).rules["soft"].signature() == "soft(sig, lead?)"
 
 
+def test_a_rule_redefined_by_rules_changes_the_built_in_rules_that_apply_it(tmp_path):
+    """sth-sticks-out applies something-sticks-out: redefined, it is checked again, from its
+    template's syntax tree (which the cached library leaves out), and applies the new one."""
+    rules = tmp_path / "smile.azee"
+    rules.write_text("something-sticks-out\nazop\n 'sig\n 'nodefault\n sync\n  'SIG\n  ^sig\n  'FACE\n"
+                     "  key\n   1\n   cstr\n    morph\n     'AU12\n     .6\n")
+    assert load_library().rules["sth-sticks-out"].definition is None
+    for source in ("sth-sticks-out(hot())\n", "something-sticks-out(hot())\n"):
+        (face,) = compile_source(source, "u.azee", Options(rules=(rules,))).score.face_blocks()
+        assert [m.morph for m in face.morphs] == ["AU12"], source
+    (face,) = compile_source("sth-sticks-out(hot())\n", "u.azee").score.face_blocks()
+    assert "AU12" not in [m.morph for m in face.morphs]
+
+
 def test_an_argument_error_names_what_the_user_wrote(tmp_path):
     src = tmp_path / "u.azee"
     src.write_text(":info-about\n 'topic\n :cat\n 'info\n :cute\n :hot\n")

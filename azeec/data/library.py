@@ -85,7 +85,9 @@ def load_library(extra_lexicons: list[Path] = (), extra_rules: list[Path] = ()) 
     if problems:
         raise CompileError(problems)
     if extra_rules:
-        check_rules(lib, _affected(lib, set(added)))
+        affected = _affected(lib, set(added))
+        _read_trees(lib, affected)
+        check_rules(lib, affected)
         check_cycles(lib)
     return lib
 
@@ -99,6 +101,17 @@ def _affected(lib: Library, added: set[str]) -> list[str]:
     return sorted(names)
 
 
+def _read_trees(lib: Library, names: list[str]) -> None:
+    """The syntax trees of the named built-in rules, to check them again: the cached library
+    leaves them out (reading them back was 1.5 ms of every start), so their files are parsed again."""
+    wanted = {lib.rules[name].span: name for name in names if lib.rules[name].definition is None}
+    for file in sorted({span.file for span in wanted}):
+        for definition in parse_definitions(lib.sources[file], file):
+            if definition.span in wanted:
+                name = wanted[definition.span]
+                lib.rules[name] = replace(lib.rules[name], definition=definition)
+
+
 def _builtin_texts() -> dict[str, str]:
     texts = {f"templates/{r.name}": r.read_text("utf-8") for r in data_files("templates", ".azee")}
     for name in ("lexicon.toml", "motion.toml", "combine.toml"):
@@ -108,9 +121,15 @@ def _builtin_texts() -> dict[str, str]:
 
 def builtin_library() -> Library:
     """The templates shipped with azeec, parsed once and then read from a cache
-    keyed by their exact text, so a compile does not re-parse them every run."""
+    keyed by their exact text, so a compile does not re-parse them every run. Its rules keep
+    their checked bodies, not their syntax trees, which only a check needs (_read_trees)."""
     texts = _builtin_texts()
-    return cache.cached("library", sorted(texts.items()), lambda: _parse_builtin(texts), Library)
+    return cache.cached("library", sorted(texts.items()), lambda: _without_trees(_parse_builtin(texts)), Library)
+
+
+def _without_trees(lib: Library) -> Library:
+    lib.rules = {name: replace(rule, definition=None) for name, rule in lib.rules.items()}
+    return lib
 
 
 def _parse_builtin(texts: dict[str, str]) -> Library:
