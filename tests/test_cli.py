@@ -8,7 +8,7 @@ import pytest
 
 from azeec import __version__
 from azeec.cli.commands import COMMANDS
-from azeec.cli.parser import COMMANDS as NAMES, build_parser, parse
+from azeec.cli.parser import COMMANDS as NAMES, Formatter, build_parser, parse
 from conftest import run_cli
 
 DIAGNOSTIC = re.compile(r"^(?P<file>[^:\n]+):(?P<line>\d+):(?P<col>\d+): (?P<sev>error|warning)\[(?P<code>[EW]\d{3})\]: ",
@@ -59,6 +59,17 @@ def test_a_commands_own_parser_reads_it_as_the_whole_parser_does(capsys):
             shown.append(capsys.readouterr())
         assert shown[0] == shown[1] and "usage: azeec " + argv[0] in shown[0].out, argv
     assert isinstance(build_parser(["--version"]), argparse.ArgumentParser)
+
+
+@pytest.mark.parametrize("columns", [None, "50", "200", "0", "-3", "wide"])
+def test_help_is_as_wide_as_argparse_makes_it(monkeypatch, columns):
+    """The parser's formatter sizes itself without shutil, as argparse's own does with it."""
+    if columns is None:
+        monkeypatch.delenv("COLUMNS", raising=False)
+    else:
+        monkeypatch.setenv("COLUMNS", columns)
+    mine, theirs = Formatter("azeec"), argparse.RawDescriptionHelpFormatter("azeec")
+    assert (mine._width, mine._max_help_position) == (theirs._width, theirs._max_help_position)
 
 
 def test_malformed_file_gives_location_caret_and_exit_1(tmp_path):

@@ -20,6 +20,29 @@ EPILOG = ("Exit codes: 0 ok (warnings allowed), 1 errors in the input, 2 usage, 
 BATCH_EPILOG = EPILOG.replace("(a bug in azeec)\n", "(a bug in azeec); of several inputs, the worst: 70, 3, 2, 1, 0\n")
 
 
+class Formatter(argparse.RawDescriptionHelpFormatter):
+    """argparse's formatter, as wide as shutil.get_terminal_size says, without importing shutil:
+    argparse makes a formatter for every option it is given, and shutil (with the compression
+    modules it imports) was 2.1 ms of a one-sign compile."""
+
+    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None):
+        super().__init__(prog, indent_increment, max_help_position, _columns() - 2 if width is None else width)
+
+
+def _columns() -> int:
+    """shutil.get_terminal_size().columns: a positive COLUMNS, else the terminal's, else 80."""
+    try:
+        columns = int(os.environ["COLUMNS"])
+    except (KeyError, ValueError):
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns or 80
+        except (AttributeError, ValueError, OSError):
+            columns = 80
+    return columns
+
+
 class Parser(argparse.ArgumentParser):
     """argparse, whose usage errors are a JSON line too under `--diagnostics json`."""
 
@@ -140,7 +163,7 @@ def build_parser(argv: list[str] = ()) -> argparse.ArgumentParser:
     only = argv[0] if argv and argv[0] in COMMANDS else None
     parser = Parser(
         prog="azeec", description="Compile AZee descriptions of sign-language utterances into glTF 2.0 "
-        "facial animation.", epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        "facial animation.", epilog=EPILOG, formatter_class=Formatter)
     parser.add_argument("--version", action="version", version=f"azeec {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
@@ -181,7 +204,7 @@ def build_parser(argv: list[str] = ()) -> argparse.ArgumentParser:
         if only not in (None, name):
             return None
         epilog = BATCH_EPILOG if name in ("compile", "check") else EPILOG
-        p = sub.add_parser(name, epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter, **kw)
+        p = sub.add_parser(name, epilog=epilog, formatter_class=Formatter, **kw)
         p.add_argument("--diagnostics", choices=FORMATS, default="text",
                        help="text (default): as a compiler prints them; json: one JSON object per line on the "
                        "standard error (docs/diagnostics.md)")
