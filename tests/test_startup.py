@@ -5,6 +5,7 @@ that measurably costs a start) is not imported on its way."""
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass, field
 import importlib
 import json
 import os
@@ -14,6 +15,7 @@ import tomllib
 
 import pytest
 
+from azeec.base.records import stored
 from conftest import ROOT
 
 # Runs `python -m azeec ARGS` in this interpreter and, as azeec ends the process, prints
@@ -104,6 +106,11 @@ SHOWN = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic", "az
 FROZEN = (COMPARED - {"azeec.pipeline.ramps.Ramp", "azeec.pipeline.ramps.Envelope", "azeec.pipeline.ramps.Contribution"}
           | {"azeec.compiler.Options", "azeec.compiler.Result", "azeec.pipeline.schedule.Timeline",
              "azeec.gltf.avatar.Avatar"})
+# The classes of what the cache holds, which a compile reads back with pickle (no __init__):
+# their __init__ is made on first use (azeec.base.records.stored); the others' at import.
+STORED_IN = ("azeec.data.nodes.", "azeec.data.plan.", "azeec.data.profiles.", "azeec.data.morphset.",
+             "azeec.data.library.", "azeec.data.combine.", "azeec.data.constraints.")
+MADE_AT_IMPORT = {"azeec.data.constraints.Motion"}   # score.STILL is one
 
 
 def test_the_data_classes_a_compile_loads_generate_only_the_methods_it_uses(tmp_path):
@@ -118,6 +125,69 @@ def test_the_data_classes_a_compile_loads_generate_only_the_methods_it_uses(tmp_
     made = {kind: {name for name, c in classes.items() if getattr(c.__dataclass_params__, kind)}
             for kind in ("eq", "repr", "frozen")}
     assert made == {"eq": COMPARED, "repr": SHOWN, "frozen": FROZEN}
+    on_use = {name for name, c in classes.items() if not c.__dataclass_params__.init}
+    assert on_use == {name for name in classes if name.startswith(STORED_IN)} - MADE_AT_IMPORT and len(on_use) > 30
+
+
+@stored(frozen=True)
+class StoredFrozen:
+    a: int
+    b: tuple = ()
+
+
+@dataclass(eq=False)
+class Plain:
+    a: int
+    b: str = "b"
+    c: dict = field(default_factory=dict)
+    d: int = field(default=0, init=False)
+
+    def __post_init__(self):
+        self.d = self.a * 2
+
+
+@stored(eq=False)
+class StoredPlain:
+    a: int
+    b: str = "b"
+    c: dict = field(default_factory=dict)
+    d: int = field(default=0, init=False)
+
+    def __post_init__(self):
+        self.d = self.a * 2
+
+
+@dataclass(eq=False)
+class Derived(Plain):
+    e: float = 1.0
+
+
+@stored(eq=False)
+class StoredDerived(StoredPlain):
+    e: float = 1.0
+
+
+@pytest.mark.parametrize("args, kwargs", [((1,), {}), ((1, "x"), {"c": {"k": 1}}), ((), {"a": 3, "b": "y"})])
+def test_a_stored_class_is_built_as_its_data_class_twin(args, kwargs):
+    """@stored makes dataclass's own __init__, on the first call: positional and named
+    arguments, defaults, factories (a new one each time), init=False fields, __post_init__,
+    frozen, fields of a base class; the same errors."""
+    for twin, stored_class in ((Plain, StoredPlain), (Derived, StoredDerived)):
+        made, expected = stored_class(*args, **kwargs), twin(*args, **kwargs)
+        assert vars(made) == vars(expected) and stored_class(1).c is not stored_class(1).c
+        assert stored_class.__init__.__qualname__ == f"{stored_class.__qualname__}.__init__"
+    assert vars(StoredDerived(1, e=2.0)) == vars(Derived(1, e=2.0))
+    frozen = StoredFrozen(1)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        frozen.a = 2
+    assert (frozen.a, frozen.b) == (1, ()) and frozen == StoredFrozen(1) and hash(frozen) == hash(StoredFrozen(1))
+    for broken in ((), (1, 2, 3, 4)):
+        with pytest.raises(TypeError) as theirs:
+            Plain(*broken)
+        with pytest.raises(TypeError) as mine:
+            StoredPlain(*broken)
+        assert str(mine.value).split("(")[-1] == str(theirs.value).split("(")[-1]
+    assert dataclasses.replace(StoredPlain(1), b="z").b == "z"
 
 
 def test_a_misspelt_name_loads_difflib_for_its_hint(tmp_path):

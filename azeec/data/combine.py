@@ -4,10 +4,11 @@ rule's priority. The pipeline gives each policy its meaning (pipeline/combine.py
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import field
 
 from azeec.base.diagnostics import CompileError, Span
 from azeec.base.diagnostics import codes as diag
+from azeec.base.records import stored
 from azeec.data.morphset import load_morphset
 from azeec.data.suggestions import did_you_mean
 from azeec.data.tomlfile import line_of, parse_toml, unknown_keys
@@ -17,7 +18,7 @@ DEFAULT_POLICY = "sum"      # the seed's weighted sum, for a morph in no group a
 DEFAULT_PRIORITY = 0.0      # a rule [priority] does not name
 
 
-@dataclass(frozen=True, repr=False)
+@stored(frozen=True, repr=False)
 class Combine:
     """The policies of one combination file."""
     default: str = DEFAULT_POLICY

@@ -5,9 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from azeec.base.diagnostics import Span
+from azeec.base.records import stored
 
 
-@dataclass(frozen=True, repr=False)
+@stored(frozen=True, repr=False)
 class MorphConstraint:
     """`morph 'ID weight`: drive a morph to `weight` at the block's apex."""
     morph: str
@@ -16,7 +17,7 @@ class MorphConstraint:
     span: Span
 
 
-@dataclass(frozen=True, repr=False)
+@stored(frozen=True, repr=False)
 class ManualConstraint:
     """A constraint azeec carries but does not animate (`orient`, `place`, a hand morph, a
     FACS head code...), with its arguments as plain data (bones, sides, points, numbers),

@@ -8,7 +8,7 @@ once, when it loads (checker.py), used or not.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 from pathlib import Path
 
 from azeec.base import cache
@@ -26,11 +26,12 @@ from azeec.data.tomlfile import key_span, line_of, parse_toml, unknown_keys
 from azeec.language.parse import parse_definitions
 from azeec.language.syntax import NATIVE_OPERATORS
 from azeec.base.resources import data, data_files
+from azeec.base.records import stored
 
 __all__ = ["DEFAULT_SIGN_DURATION", "Library", "Rule", "Sign", "load_library"]
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Sign:
     """A lexical sign of the lexicon: its gloss and how long it lasts."""
     gloss: str
@@ -39,7 +40,7 @@ class Sign:
     meaning: str = ""
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Library:
     """Everything a compile is given to expand: rules, signs, motions, policies."""
     rules: dict[str, Rule] = field(default_factory=dict)

@@ -5,17 +5,18 @@ import dataclasses
 import functools
 import itertools
 import re
-from dataclasses import dataclass, field
+from dataclasses import field
 
 from azeec.base import cache
 from azeec.base.diagnostics import CompileError, Span
 from azeec.base.diagnostics import codes as diag
 from azeec.base.resources import data
+from azeec.base.records import stored
 from azeec.data.suggestions import nearest
 from azeec.data.tomlfile import loads
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Morph:
     """One facial morph of the set: its id, region, side, AU and range."""
     id: str
@@ -29,14 +30,14 @@ class Morph:
     high: float = 1.0
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Corrective:
     """A combination shape (morphsets/correctives.toml), driven at the product of its AUs' weights."""
     name: str
     aus: tuple[str, ...]
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class MorphSet:
     """The named morphs a rule may constrain, their aliases and correctives."""
     name: str

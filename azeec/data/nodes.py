@@ -9,47 +9,48 @@ which is all an application changes.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
 
 from azeec.base.diagnostics import Span
+from azeec.base.records import stored
 from azeec.data.constraints import ManualConstraint, MorphConstraint, Motion
 
 # -- values a node may stand for, besides numbers, strings and scores ------------------
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Quoted:
     """A quoted name, `'smile`: a morph id, a motion template, a key option value."""
     name: str
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Point:
     """A point of the signing space: `^Rssp`, `Lssp`, or a named placement (`loc`)."""
     name: str
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Side:
     """`L`, `R` (left, right) or `s`, `w` (strong, weak hand): not signs."""
     name: str
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class AtomValue:
     """`.nb-5`: where a score is expected, the lexical sign the lexicon's [atoms] names."""
     name: str
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Carried:
     """A manual value (a bone, a site, `dir !palm L`), kept as plain data."""
     data: object
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Constraints:
     """The morph and manual constraints a `cstr` fixes, worked out once."""
     morphs: tuple[MorphConstraint, ...] = ()
@@ -63,7 +64,7 @@ SPACE_POINTS = frozenset({"Rssp", "Lssp", "Cssp", "Sssp"})
 
 # -- nodes -----------------------------------------------------------------------------
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Const:
     """A literal, already read (a number, string, quoted name, point, side, atom)."""
     value: object
@@ -71,14 +72,14 @@ class Const:
     written: str = ""   # how a message names it
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Param:
     """`^name`: a parameter of the enclosing rule."""
     name: str
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Call:
     """A rule application. `args` follows the rule's parameters: (name, node) for each
     parameter given, a tuple of nodes for a variadic one; defaults are the rule's."""
@@ -87,7 +88,7 @@ class Call:
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class SignNode:
     """A lexical sign (known or not: `known` says), with its placement if given."""
     gloss: str
@@ -96,7 +97,7 @@ class SignNode:
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class MorphNode:
     """`morph 'ID W`: `morph` is the checked id, or None when the id is a ^reference;
     `carried` names the region of a hand, body, head or eye morph (not animated)."""
@@ -107,7 +108,7 @@ class MorphNode:
     carried: str | None = None
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class CstrNode:
     """`cstr ...`: the constraints of one key, morphs and manual ones."""
     items: tuple[object, ...]
@@ -115,7 +116,7 @@ class CstrNode:
     fixed: Constraints | None = None   # worked out once when nothing in it is a ^reference
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class ManualNode:
     """A manual operator (`orient`, `place`, `dir`, ...) with its checked arguments."""
     operator: str
@@ -123,7 +124,7 @@ class ManualNode:
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class BoneNode:
     """`!index L 2` (kind bone) or `@I_TIP(s)` (kind site) with its arguments."""
     kind: str
@@ -132,7 +133,7 @@ class BoneNode:
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class KeyNode:
     """`key D 'motion 'NAME ... cstr ...`: a face block."""
     duration: object
@@ -142,7 +143,7 @@ class KeyNode:
     fixed: tuple[float, Motion, Constraints] | None = None
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Boundary:
     """'LABEL:start:OFFSET or 'LABEL:end:OFFSET."""
     label: str
@@ -151,7 +152,7 @@ class Boundary:
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class SyncBlock:
     """One labelled block of a `sync`, with its boundaries if given."""
     label: str
@@ -161,21 +162,21 @@ class SyncBlock:
     end: Boundary | None = None
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class SyncNode:
     """`sync 'A x 'B y ...`: blocks placed against each other in time."""
     blocks: tuple[SyncBlock, ...]
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class HoldNode:
     """`hold D`: a hold block of D seconds; nothing moves."""
     duration: object
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class SeriesNode:
     """`series ^items 'gap S`: the items one after another, S seconds apart."""
     items: object
@@ -183,13 +184,13 @@ class SeriesNode:
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Nothing:
     """The empty score."""
     span: Span
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class RuleParam:
     """A parameter of a rule, read once when the library loads."""
     name: str
@@ -201,7 +202,7 @@ class RuleParam:
         return f"{self.name}..." if self.variadic else self.name if self.default is None else f"{self.name}?"
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Rule:
     """A rule of the library: its parameters and its checked body."""
     name: str

@@ -17,18 +17,19 @@ export.bind and the avatar-check command read the plan.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
 
 from azeec.base import cache
 from azeec.base.diagnostics import CompileError
 from azeec.base.diagnostics import codes as diag
+from azeec.base.records import stored
 from azeec.data.morphset import MorphSet, load_morphset
 from azeec.data.profiles import (APPROX, EXACT, MISSING, RANK, Profile, Symbol, builtin_profiles, corrective_names,
                                  facs_other_symbols, load_profile_file, shipped_texts)
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Resolved:
     """A profile's entry for a morph, as this avatar's targets can play it."""
     quality: str
@@ -36,7 +37,7 @@ class Resolved:
     note: str = ""
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class NodePlan:
     """The profile chosen for one mesh node, and the targets it binds there."""
     node: int
@@ -49,7 +50,7 @@ class NodePlan:
     scores: dict[str, int] = field(default_factory=dict)
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Cover:
     """How one AZee morph is played on this avatar, for `azeec avatar-check`."""
     morph: str
@@ -59,7 +60,7 @@ class Cover:
     note: str = ""
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Plan:
     """The avatar's morph plan: what plays each morph, node by node."""
     nodes: list[NodePlan]

@@ -13,7 +13,7 @@ plan.py chooses a profile for each mesh node of one avatar and resolves every mo
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 from pathlib import Path
 
 from azeec.base import cache
@@ -23,6 +23,7 @@ from azeec.base.limits import MAX_GAIN, MAX_PROFILE_BYTES, read_text
 from azeec.data.tomlfile import loads, unknown_keys
 from azeec.data.morphset import MorphSet, load_morphset
 from azeec.base.resources import data
+from azeec.base.records import stored
 
 EXACT, APPROX, MISSING = "exact", "approx", "missing"
 KINDS = ("identity", "facs", "table")
@@ -37,7 +38,7 @@ def fold(name: str) -> str:
     return re.sub(r"[^0-9a-z]", "", name.lower())
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Entry:
     """One way a profile moves an AZee morph: its targets and their gains."""
     quality: str                      # exact | approx
@@ -45,7 +46,7 @@ class Entry:
     note: str = ""
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Profile:
     """How one kind of avatar names its morph targets (morphsets/profiles/)."""
     name: str
