@@ -54,10 +54,11 @@ def test_a_compile_loads_what_it_uses_and_no_more(tmp_path):
     # difflib: only a misspelt name needs it; pygltflib, matplotlib: tests and plots only;
     # multiprocessing: only -j with several files starts workers; lark: only the vertical
     # notation and what the quick reader does not take (a syntax error) need it; tomllib: the
-    # shipped TOML tables come from the cache; tempfile (and random): output names its own
+    # shipped TOML tables come from the cache; tempfile (and random): output names its own;
+    # shutil: the parser's help formatter sizes itself; string: only a diagnostic's wording
     assert not modules & {"difflib", "pygltflib", "matplotlib", "azeec.language.fmt", "azeec.view.server",
                           "multiprocessing", "concurrent.futures", "lark", "azeec.language.lalr", "tomllib",
-                          "tempfile", "random"}
+                          "tempfile", "random", "shutil", "string"}
 
 
 @pytest.mark.parametrize("text, code", [("big-threatening\n hot\n", 0), ("big-threatening(hot(),, )\n", 1)])

@@ -3,7 +3,7 @@
 Python 3.11 builds every method a data class generates with exec, ~60 us each. The classes
 of what the cache holds (the checked rules, the morph set, the profiles and plans) are
 made once, when the cache is filled; a compile with a warm cache reads them back with
-pickle, which calls no `__init__`. Their 39 `__init__`s were 2.3 ms of its start.
+pickle, which calls no `__init__`. Their 37 `__init__`s were 2 ms of its start.
 """
 from __future__ import annotations
 

@@ -7,7 +7,6 @@ docs/diagnostics.md documents every code of the table (tests/test_diagnostics.py
 from __future__ import annotations
 
 import enum
-import string
 import unicodedata
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -88,6 +87,7 @@ class Message:
 
     @cached_property
     def field_names(self) -> frozenset[str]:
+        import string   # lazy: only a diagnostic made needs it, and string was 0.4 ms of a clean compile's start
         parse = string.Formatter().parse
         return frozenset(name for template in (self.text, self.hint or "")
                          for _, name, _, _ in parse(template) if name)
