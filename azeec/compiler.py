@@ -33,6 +33,7 @@ from azeec.pipeline.score import Score
 
 @dataclass(frozen=True, eq=False, repr=False)
 class Options:
+    """A compile's settings, the command line's flags; every default is here."""
     notation: str = "auto"
     rest: float = 0.5                 # seconds of neutral face around the utterances
     interpolation: str = "linear"     # "linear": adaptive LINEAR keys; "cubic": CUBICSPLINE

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 @dataclass(eq=False, repr=False)
 class Comment:
+    """A `#` comment and where it is written."""
     line: int
     column: int
     text: str

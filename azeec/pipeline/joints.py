@@ -32,6 +32,7 @@ BONES = ("head", "neck", "eye")
 
 @dataclass(eq=False, repr=False)
 class Channel:
+    """A head, neck or eye rotation azeec animates: one axis of one bone."""
     id: str          # "head.yaw"
     bone: str        # head | neck | eye
     axis: str        # yaw | pitch | roll
@@ -40,6 +41,7 @@ class Channel:
 
 @dataclass(eq=False, repr=False)
 class JointTable:
+    """morphsets/joints.toml as read: the channels, the AUs that turn them, the rigs."""
     channels: dict[str, Channel]
     au: dict[str, dict[str, float]]                 # AU51 -> {channel: degrees per unit weight}
     points: dict[str, tuple[float, float, float]]

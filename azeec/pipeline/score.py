@@ -17,6 +17,7 @@ STILL = Motion()     # the motion of a block that has none of its own (a sign, a
 
 @dataclass(frozen=True, slots=True, repr=False)
 class Block:
+    """A timed block: when it plays, what it moves, and the source that made it."""
     kind: str                 # "face" | "sign" | "hold" | "manual"
     label: str                # AZee block name, child.parent, e.g. "MOUTH" or "hot.SIG"
     start: float
@@ -38,6 +39,7 @@ class Block:
 
 @dataclass(slots=True, eq=False, repr=False)
 class Score:
+    """What resolve hands schedule: every block, when each utterance plays, the warnings."""
     blocks: tuple[Block, ...]
     duration: float
     utterances: tuple[tuple[float, float], ...] = ()
