@@ -144,10 +144,11 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
 
     combine_file = str(options.combine) if options.combine is not None else DEFAULT_COMBINE
     with clock("schedule"):
-        timeline = schedule(score, library, morphset, options.link_gap, combine_file, correctives)
+        timeline = schedule(score, library, morphset, options.link_gap, combine_file, correctives,
+                            motions_kept=not lean)   # the motions hold the blocks; keys and export need the curves
     diagnostics += timeline.diagnostics
-    if lean:        # the blocks live on in timeline.motions (the trace's); keys and export need the curves
-        score, timeline = None, replace(timeline, motions=())
+    if lean:
+        score = None
 
     key_options = KeyOptions(options.interpolation, options.sample_fps)
 

@@ -308,8 +308,9 @@ def test_a_lean_compile_lets_each_stage_go_and_writes_the_same_file(tmp_path, mo
     held, scores = {}, []
     schedule = compiler.schedule
 
-    def watched(score, *args):
-        timeline = schedule(score, *args)
+    def watched(score, *args, **kwargs):
+        timeline = schedule(score, *args, **kwargs)
+        assert kwargs.get("motions_kept", True) or timeline.motions == ()   # lean: each motion let go
         scores.append(score)        # a Score takes no weak reference: its count of references tells
         held.update(timeline=weakref.ref(timeline), curve=weakref.ref(next(iter(timeline.curves.values()))))
         return timeline

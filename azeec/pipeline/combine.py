@@ -12,7 +12,7 @@ import functools
 
 import numpy as np
 
-from azeec.pipeline.ramps import EASE_CODES, EASE_VALUES, EASES, Contribution, Envelope
+from azeec.pipeline.ramps import EASE_CODES, EASE_VALUES, EASES, Contribution, Contributions, Envelope
 from azeec.pipeline.tolerances import EPS, MARGIN, REACH, ROUNDING
 
 
@@ -228,26 +228,30 @@ class Pool:
     """One side of a morph's contributions, its own or its antagonist's (borrowed),
     with every index over them built once, when first asked for."""
 
-    def __init__(self, contributions: tuple[Contribution, ...], policy: str):
-        self.items = contributions
+    def __init__(self, contributions, policy: str):
+        self.contributions = Contributions.of(contributions)
         self.policy = policy
+
+    @functools.cached_property
+    def items(self) -> tuple[Contribution, ...]:
+        """The contributions as objects, made once: what max and priority compare one by one."""
+        return tuple(self.contributions)
 
     @functools.cached_property
     def raises(self) -> bool:
         """Some contribution has a positive weight."""
-        return any(c.weight > 0 for c in self.items)
+        return bool(np.any(self.contributions.weights > 0))
 
     @functools.cached_property
     def lowers(self) -> bool:
         """Some contribution has no positive weight (a pull below neutral)."""
-        return any(not c.weight > 0 for c in self.items)
+        return bool(np.any(~(self.contributions.weights > 0)))
 
     @functools.cached_property
     def spans(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(starts, ends, weights) of the contributions, as arrays."""
-        return (np.array([c.envelope.start for c in self.items], dtype=float),
-                np.array([c.envelope.end for c in self.items], dtype=float),
-                np.array([c.weight for c in self.items], dtype=float))
+        c = self.contributions
+        return c.starts, c.ends, c.weights
 
     @functools.cached_property
     def raising(self) -> InForce:
@@ -261,10 +265,10 @@ class Pool:
         a, b, w = self.spans
         return InForce(a[w < 0], b[w < 0], np.ones(int(np.sum(w < 0))))
 
-    @functools.cached_property
+    @property
     def ramps(self) -> np.ndarray:
-        """Every ramp of the contributions as a row (t0, t1, v0, v1, ease code), made once."""
-        return ramp_rows(self.items)
+        """Every ramp of the contributions as a row (t0, t1, v0, v1, ease code)."""
+        return self.contributions.rows
 
     @functools.cached_property
     def table(self) -> RampTable:
@@ -274,18 +278,24 @@ class Pool:
     def clusters(self) -> tuple[RampTable, list]:
         """For max and priority: contributions alone in time combine as a plain
         sum (a ramp table); only groups that overlap need the policy."""
-        groups: list[list[Contribution]] = []
-        reach = -np.inf
-        for c in sorted(self.items, key=lambda c: (c.envelope.start, c.envelope.end)):
-            if groups and c.envelope.start < reach:
-                groups[-1].append(c)
-            else:
-                groups.append([c])
-            reach = max(reach, c.envelope.end)
-        alone = RampTable([g[0] for g in groups if len(g) == 1])
-        shared = [(min(c.envelope.start for c in g), max(c.envelope.end for c in g), g)
-                  for g in groups if len(g) > 1]
-        return alone, shared
+        c = self.contributions
+        if not len(c):
+            return RampTable(ramps=c.rows), []
+        starts, ends = c.starts, c.ends
+        order = np.lexsort((ends, starts))
+        reach = np.maximum.accumulate(ends[order])
+        joins = np.concatenate(([False], starts[order][1:] < reach[:-1]))   # overlaps one before it
+        group = np.cumsum(~joins) - 1
+        sizes = np.bincount(group)
+        alone = order[sizes[group] == 1]
+        rows = np.concatenate([np.arange(c.offsets[k], c.offsets[k + 1]) for k in alone.tolist()] or
+                              [np.zeros(0, dtype=np.int64)])
+        shared = []
+        for g in np.flatnonzero(sizes > 1).tolist():
+            members = order[group == g]
+            shared.append((float(starts[members].min()), float(ends[members].max()),
+                           [self.items[k] for k in members.tolist()]))
+        return RampTable(ramps=c.rows[rows].reshape(-1, 5)), shared
 
     @functools.cached_property
     def by_time(self) -> ByTime:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from azeec.pipeline.curves import MorphCurve, moving_ramps
-from azeec.pipeline.ramps import Contribution, back_in_order, in_order, sorted_unique
+from azeec.pipeline.ramps import Contribution, Contributions, back_in_order, in_order, sorted_unique
 
 
 @dataclass(eq=False, repr=False)
@@ -55,8 +55,8 @@ class CorrectiveCurve:
         return back_in_order(order, value)[0]
 
     @functools.cached_property
-    def _knots(self) -> tuple[float, ...]:
-        return tuple(sorted_unique([k for f in self.factors for k in f.knots()]).tolist())
+    def _knots(self) -> np.ndarray:
+        return sorted_unique(np.concatenate([f.knots() for f in self.factors]))
 
     @functools.cached_property
     def moving_ramps(self) -> tuple[np.ndarray, np.ndarray]:
@@ -64,7 +64,7 @@ class CorrectiveCurve:
         return moving_ramps(np.concatenate([pool.ramps for f in self.factors for pool in f.pools]))
 
     def knots(self) -> list[float]:
-        return list(self._knots)
+        return self._knots.tolist()
 
     def support(self, t: np.ndarray) -> np.ndarray:
         """Where every factor is under way (elsewhere one of them, and so the product, is 0)."""
@@ -88,5 +88,6 @@ class CorrectiveCurve:
     def may_leave_range(self) -> bool:
         return False
 
-    def sources(self) -> tuple[Contribution, ...]:
-        return tuple(c for f in self.factors for c in f.sources())
+    def sources(self) -> Contributions:
+        """Every factor's sources, factor by factor."""
+        return Contributions.concat([f.sources() for f in self.factors])

@@ -16,19 +16,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from azeec.pipeline.combine import InForce, Pool
-from azeec.pipeline.ramps import EASE_CODES, POLYNOMIAL_EASES, Contribution, back_in_order, in_order, sorted_unique
+from azeec.pipeline.ramps import EASE_CODES, POLYNOMIAL_EASES, Contributions, back_in_order, in_order, sorted_unique
 from azeec.pipeline.tolerances import EPS, MARGIN, ROUNDING
 
 
 @dataclass(eq=False, repr=False)
 class MorphCurve:
     morph: str
-    own: tuple[Contribution, ...]
+    own: Contributions          # (Contribution objects are taken too, and stored as columns)
     antagonist: str | None = None
-    borrowed: tuple[Contribution, ...] = ()   # the antagonist's contributions
+    borrowed: Contributions = ()   # the antagonist's contributions
     low: float = 0.0
     high: float = 1.0
     policy: str = "sum"
+
+    def __post_init__(self):
+        self.own, self.borrowed = Contributions.of(self.own), Contributions.of(self.borrowed)
 
     @functools.cached_property
     def pools(self) -> tuple[Pool, Pool]:
@@ -83,12 +86,12 @@ class MorphCurve:
         return back_in_order(order, np.clip(self._raw_sorted(t, 1.0, False)[0], self.low, self.high))[0]
 
     def knots(self) -> list[float]:
-        return list(self._knots)
+        return self._knots.tolist()
 
     @functools.cached_property
-    def _knots(self) -> tuple[float, ...]:
-        rows = [pool.ramps[:, :2] for pool in self.pools]
-        return tuple(sorted_unique(np.concatenate(rows)).tolist())
+    def _knots(self) -> np.ndarray:
+        """Kept as an array: as a tuple of floats, 60 MB at 100,000 applications."""
+        return sorted_unique(np.concatenate([pool.ramps[:, :2] for pool in self.pools]))
 
     def support(self, t: np.ndarray) -> np.ndarray:
         """Which of the sorted times t fall where some contribution is under way
@@ -177,8 +180,7 @@ class MorphCurve:
     def plain(self) -> bool:
         """The curve is the plain sum of its ramps: a sum of one sign within range,
         which bends only at its knots."""
-        mixed = [any(c.weight > 0 for c in pool) and any(c.weight < 0 for c in pool)
-                 for pool in (self.own, self.borrowed)]
+        mixed = [bool(np.any(pool.weights > 0) and np.any(pool.weights < 0)) for pool in (self.own, self.borrowed)]
         return not (self.may_leave_range() or (self.antagonist and any(mixed)) or self.policy != "sum")
 
     @functools.cached_property
@@ -200,8 +202,9 @@ class MorphCurve:
         has something to decide), found lazily."""
         return self.pools[0].overlapping_pairs()
 
-    def sources(self) -> tuple[Contribution, ...]:
-        return self.own + self.borrowed
+    def sources(self) -> Contributions:
+        """Its own contributions, then its antagonist's."""
+        return Contributions.concat((self.own, self.borrowed))
 
 
 def moving_ramps(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

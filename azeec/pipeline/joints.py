@@ -23,7 +23,6 @@ from azeec.base.limits import MAX_PROFILE_BYTES, read_text
 from azeec.base.resources import data
 from azeec.data.constraints import ManualConstraint, MorphConstraint
 from azeec.pipeline.curves import MorphCurve
-from azeec.pipeline.ramps import Contribution, Envelope, Ramp
 
 AXES = ("yaw", "pitch", "roll")
 BONES = ("head", "neck", "eye")
@@ -345,10 +344,8 @@ def eye_morph_curves(timeline, target_names) -> dict:
             continue
         for direction, sign in ((plus, 1.0), (minus, -1.0)):
             k = sign / float(spec[axis])
-            own = tuple(Contribution(Envelope(tuple(Ramp(r.t0, r.t1, r.v0 * k, r.v1 * k, r.ease)
-                                                    for r in c.envelope.ramps)),
-                                     c.weight * k, c.rule, c.origin, c.block, c.priority, c.span) for c in curve.own)
-            if not any(c.weight > 0 for c in own):
+            own = curve.own.scaled(k)
+            if not np.any(own.weights > 0):
                 continue
             for target in spec[direction]:
                 if target in names:

@@ -8,6 +8,7 @@ arrays, value and one-sided slope (per second); times are sorted unless said oth
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,6 +49,7 @@ def _quintic(s):
 EASES = dict(zip(motions.EASES, (_linear, _cubic, _sine, _quintic), strict=True))
 EASE_VALUES = dict(zip(motions.EASES, (lambda s: s, _cubic_value, _sine_value, _quintic_value), strict=True))
 EASE_CODES = {name: i for i, name in enumerate(EASES)}
+EASE_NAME = tuple(EASES)
 POLYNOMIAL_EASES = ("linear", "cubic")   # a cubic Hermite segment reproduces these exactly
 
 
@@ -136,6 +138,116 @@ class Contribution:
 
     def presence(self, t: np.ndarray, side: float = 1.0):
         return widen(t, self.presence_slice, side)
+
+
+class Contributions:
+    """Contributions to one morph as columns: every ramp a row (t0, t1, v0, v1, ease code),
+    each contribution's rows a range of them, its weight, and an index into `sources`
+    (rule, origin, block label, priority, span: one tuple per face block, shared by its
+    morphs). A `Contribution` object is made only when one is asked for (a diagnostic, the
+    trace, max and priority): at 100,000 applications a million of them, with their
+    envelopes and ramps, were most of the schedule's memory."""
+    __slots__ = ("rows", "offsets", "weights", "which", "sources")
+
+    def __init__(self, rows: np.ndarray, offsets: np.ndarray, weights: np.ndarray, which: np.ndarray,
+                 sources):
+        self.rows, self.offsets, self.weights, self.which, self.sources = rows, offsets, weights, which, sources
+
+    @classmethod
+    def of(cls, items) -> Contributions:
+        """From Contribution objects (tests, and curves built from others)."""
+        if isinstance(items, Contributions):
+            return items
+        items = tuple(items)
+        rows = np.array([(r.t0, r.t1, r.v0, r.v1, EASE_CODES[r.ease]) for c in items for r in c.envelope.ramps],
+                        dtype=float).reshape(-1, 5)
+        counts = [len(c.envelope.ramps) for c in items]
+        return cls(rows, np.concatenate(([0], np.cumsum(counts, dtype=np.int64))),
+                   np.array([c.weight for c in items], dtype=float), np.arange(len(items), dtype=np.int64),
+                   [(c.rule, c.origin, c.block, c.priority, c.span) for c in items])
+
+    @classmethod
+    def concat(cls, parts) -> Contributions:
+        """Several sets one after another, in order (a curve's own, then its borrowed)."""
+        parts = [cls.of(p) for p in parts]
+        if len(parts) == 1:
+            return parts[0]
+        sources: list = []
+        which = []
+        for p in parts:
+            which.append(p.which + len(sources))
+            sources += p.sources
+        offsets = [np.zeros(1, dtype=np.int64)]
+        base = 0
+        for p in parts:
+            offsets.append(p.offsets[1:] + base)
+            base += len(p.rows)
+        return cls(np.concatenate([p.rows for p in parts]).reshape(-1, 5), np.concatenate(offsets),
+                   np.concatenate([p.weights for p in parts]), np.concatenate(which).astype(np.int64), sources)
+
+    def __len__(self) -> int:
+        return len(self.weights)
+
+    def __getitem__(self, i: int) -> Contribution:
+        i = range(len(self))[i]
+        a, b = int(self.offsets[i]), int(self.offsets[i + 1])
+        ramps = tuple(Ramp(t0, t1, v0, v1, EASE_NAME[int(code)]) for t0, t1, v0, v1, code in self.rows[a:b].tolist())
+        rule, origin, block, priority, span = self.sources[int(self.which[i])]
+        return Contribution(Envelope(ramps), float(self.weights[i]), rule, origin, block, priority, span)
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))
+
+    @property
+    def starts(self) -> np.ndarray:
+        """Each contribution's start: its first ramp's t0."""
+        return self.rows[self.offsets[:-1], 0]
+
+    @property
+    def ends(self) -> np.ndarray:
+        """Each contribution's end: its last ramp's t1."""
+        return self.rows[self.offsets[1:] - 1, 1]
+
+    def priorities(self) -> np.ndarray:
+        return np.array([self.sources[k][3] for k in self.which.tolist()], dtype=float)
+
+    def select(self, keep: np.ndarray) -> Contributions:
+        """The contributions where `keep` holds, in order."""
+        keep = np.flatnonzero(keep)
+        counts = (self.offsets[1:] - self.offsets[:-1])[keep]
+        rows = np.concatenate([np.arange(self.offsets[k], self.offsets[k + 1]) for k in keep.tolist()] or
+                              [np.zeros(0, dtype=np.int64)])
+        return Contributions(self.rows[rows].reshape(-1, 5), np.concatenate(([0], np.cumsum(counts, dtype=np.int64))),
+                             self.weights[keep], self.which[keep], self.sources)
+
+    def scaled(self, k: float) -> Contributions:
+        """Every weight and ramp level times k."""
+        rows = self.rows.copy()
+        rows[:, 2:4] *= k
+        return Contributions(rows, self.offsets, self.weights * k, self.which, self.sources)
+
+
+class ContributionsBuilder:
+    """Gathers one morph's contributions block by block, as schedule makes them, into flat
+    arrays of machine numbers (a tuple a ramp would double the schedule's peak)."""
+    __slots__ = ("rows", "counts", "weights", "which")
+
+    def __init__(self):
+        self.rows, self.counts, self.weights, self.which = array("d"), array("q"), array("d"), array("q")
+
+    def add(self, ramps, weight: float, source: int) -> None:
+        rows = self.rows
+        for r in ramps:
+            rows.extend((r.t0, r.t1, r.v0, r.v1, EASE_CODES[r.ease]))
+        self.counts.append(len(ramps))
+        self.weights.append(weight)
+        self.which.append(source)
+
+    def build(self, sources) -> Contributions:
+        return Contributions(np.frombuffer(self.rows, dtype=float).reshape(-1, 5),
+                             np.concatenate(([0], np.cumsum(np.frombuffer(self.counts, dtype=np.int64)))),
+                             np.frombuffer(self.weights, dtype=float), np.frombuffer(self.which, dtype=np.int64),
+                             sources)
 
 
 def widen(t, sliced, side: float):

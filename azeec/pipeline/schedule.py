@@ -19,7 +19,7 @@ import numpy as np
 from azeec.pipeline.bends import grid
 from azeec.pipeline.corrective import CorrectiveCurve
 from azeec.pipeline.curves import MorphCurve
-from azeec.pipeline.ramps import Contribution, Envelope, sorted_unique
+from azeec.pipeline.ramps import Contributions, ContributionsBuilder, sorted_unique
 from azeec.base.diagnostics import CompileError, Diagnostic
 from azeec.base.diagnostics import codes as diag
 from azeec.data.library import Library
@@ -31,6 +31,7 @@ from azeec.pipeline.score import Score
 
 DEFAULT_LINK_GAP = 0.4
 DEFAULT_COMBINE = "templates/combine.toml"
+NONE = Contributions.of(())
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -48,30 +49,44 @@ class Timeline:
 
 
 def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float = DEFAULT_LINK_GAP,
-             combine_file: str = DEFAULT_COMBINE, correctives: bool = True) -> Timeline:
+             combine_file: str = DEFAULT_COMBINE, correctives: bool = True, motions_kept: bool = True) -> Timeline:
     """`combine_file`: where the policies came from, for the hints (the user's --combine FILE).
     correctives=False leaves out the corrective curves, which report nothing (`azeec check`:
-    they were half of scheduling 8,000 unknown signs)."""
+    they were half of scheduling 8,000 unknown signs). motions_kept=False (a lean compile)
+    lets each block's motion go once its ramps are in the curves' arrays: the timeline's
+    `motions` is empty, and the schedule's peak at 100,000 applications is not the motions
+    and the arrays at once."""
     _within_budget(score, library)
-    motions = [block_motion(b, library.motions[b.motion.template]) for b in score.face_blocks()]
+    blocks = score.face_blocks()
+    # (rule, origin, label, priority, span) of each face block: made before the motions, which
+    # are let go, so that these stay together in memory rather than pin the motions' pages
+    sources = [(b.rule, str(b.origin), b.label, library.combine.priority_of(b.rule), b.origin) for b in blocks]
+    motions = [block_motion(b, library.motions[b.motion.template]) for b in blocks]
+    del blocks
     links = link(motions, link_gap) if link_gap >= 0 else []
-    own: dict[str, list[Contribution]] = {}
-    for motion in motions:
-        block = motion.block
-        origin, priority = str(block.origin), library.combine.priority_of(block.rule)
+    diagnostics = [diag.face_block_too_short(m.block.origin, label=m.block.label, rule=m.block.rule,
+                                             ms=m.block.duration * 1000)
+                   for m in motions if not m.ramps and m.weights]
+    links = tuple((a.block.label, b.block.label) for a, b in links)
+    gathered: dict[str, ContributionsBuilder] = {}
+    for i, motion in enumerate(motions):
+        if not motions_kept:
+            motions[i] = None
         for morph, ramps in motion.ramps.items():
-            own.setdefault(morph, []).append(Contribution(
-                Envelope(tuple(ramps)), motion.weights[morph], block.rule, origin, block.label, priority,
-                block.origin))
+            if morph not in gathered:
+                gathered[morph] = ContributionsBuilder()
+            gathered[morph].add(ramps, motion.weights[morph], i)
+    own = {morph: g.build(sources) for morph, g in gathered.items()}
+    del gathered
     curves: dict[str, MorphCurve] = {}
     quiet: list[MorphCurve] = []
     for morph in morphset.morphs:
-        mine = tuple(own.get(morph.id, ()))
+        mine = own.get(morph.id, NONE)
         antagonist = morph.antagonist
-        borrowed = tuple(own.get(antagonist, ())) if antagonist else ()
-        if not any(c.weight < 0 for c in borrowed):
-            borrowed = ()
-        if not mine and not borrowed:
+        borrowed = own.get(antagonist, NONE) if antagonist else NONE
+        if not np.any(borrowed.weights < 0):
+            borrowed = NONE
+        if not len(mine) and not len(borrowed):
             continue
         curve = MorphCurve(morph.id, mine, antagonist, borrowed, morph.low, morph.high,
                            library.combine.policy(morph.id))
@@ -79,9 +94,6 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
             curves[morph.id] = curve
         elif antagonist is None:
             quiet.append(curve)    # it never rises: say so if a negative weight was cut to 0
-    diagnostics = [diag.face_block_too_short(m.block.origin, label=m.block.label, rule=m.block.rule,
-                                             ms=m.block.duration * 1000)
-                   for m in motions if not m.ramps and m.weights]
     diagnostics += [d for curve in quiet for d in clamp_warnings(curve, combine_file)]
     diagnostics += [d for curve in curves.values()
                     for d in clamp_warnings(curve, combine_file) + override_warnings(curve, combine_file)]
@@ -90,17 +102,17 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
                     for d in clamp_warnings(curve, combine_file) + override_warnings(curve, combine_file)]
     if correctives:
         curves.update(corrective_curves(curves, morphset))
-    return Timeline(score.duration, curves, tuple(motions),
-                    tuple((a.block.label, b.block.label) for a, b in links), tuple(diagnostics), joints)
+    return Timeline(score.duration, curves, tuple(motions) if motions_kept else (), links, tuple(diagnostics), joints)
 
 
-def joint_curves(own: dict[str, list[Contribution]], library: Library) -> dict[str, MorphCurve]:
+def joint_curves(own: dict[str, Contributions], library: Library) -> dict[str, MorphCurve]:
     """The head, neck and eye channels (morphsets/joints.toml): signed angles in degrees,
     combined under the same policies as morphs and clamped to the channel's range."""
     curves = {}
     for channel in load_joints().channels.values():
-        mine = tuple(c for c in own.get(channel.id, ()) if c.weight != 0)
-        if mine:
+        mine = own.get(channel.id, NONE)
+        mine = mine.select(mine.weights != 0)
+        if len(mine):
             curves[channel.id] = MorphCurve(channel.id, mine, None, (), -channel.range, channel.range,
                                             library.combine.policy(channel.id))
     return curves
@@ -148,7 +160,7 @@ def _ever_above(curve: CorrectiveCurve, level: float, chunk: int = 256) -> bool:
 def _moves(curve: MorphCurve) -> bool:
     """Something can lift the morph above neutral: a positive contribution of
     its own, or a negative one to its antagonist."""
-    return any(c.weight > 0 for c in curve.own) or any(c.weight < 0 for c in curve.borrowed)
+    return bool(np.any(curve.own.weights > 0) or np.any(curve.borrowed.weights < 0))
 
 
 def _stretches(mask: np.ndarray):

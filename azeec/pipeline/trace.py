@@ -15,10 +15,6 @@ def _r(x: float) -> float:
     return round(float(x), 6)
 
 
-def _factor(factors, morph):
-    return next(f for f in factors if f.morph == morph)
-
-
 def score_json(result, sources=None) -> str:
     return _layout(score_doc(result, sources), 0) + "\n"
 
@@ -97,7 +93,7 @@ def score_doc(result, sources=None) -> dict:
     morphs = {}
     for j, morph in enumerate(keys.morphs):
         curve = timeline.curves[morph]
-        sources_ = curve.sources()
+        sources_ = tuple(curve.sources())
         rows = []
         times = keys.times.tolist()
         values, ins, outs = (keys.row(j, part) for part in ("values", "in_tangents", "out_tangents"))
@@ -108,15 +104,17 @@ def score_doc(result, sources=None) -> dict:
             row["from"] = active
             rows.append(row)
         factors = getattr(curve, "factors", None)       # a corrective: the product of its AUs
-        of = [f.morph for f in factors for _ in f.sources()] if factors else []
+        of = [f.morph for f in factors for _ in range(len(f.own) + len(f.borrowed))] if factors else []
+        # which sources come through an antagonist: each curve's borrowed follow its own
+        borrowed = ([i >= len(f.own) for f in factors for i in range(len(f.own) + len(f.borrowed))] if factors
+                    else [i >= len(curve.own) for i in range(len(sources_))])
         morphs[morph] = {
             "policy": curve.policy,
             **({"product_of": [f.morph for f in factors]} if factors else {}),
             "sources": [{"rule": c.rule, "origin": c.origin, "block": c.block, "weight": c.weight,
                          "start": _r(c.envelope.start), "end": _r(c.envelope.end),
                          **({"morph": of[i]} if factors else {}),
-                         **({"via_antagonist": True} if c in curve.borrowed or
-                            (factors and c in _factor(factors, of[i]).borrowed) else {})}
+                         **({"via_antagonist": True} if borrowed[i] else {})}
                         for i, c in enumerate(sources_)],
             "keys": rows,
             "range": [curve.low, curve.high],
