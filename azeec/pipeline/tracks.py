@@ -48,12 +48,19 @@ CHUNK = 1 << 18     # times a curve is evaluated at in one go: its temporaries s
 
 def linear_track(curve, t: np.ndarray) -> Track:
     """A curve's LINEAR track on the sorted times t: its float32 values where it is under way
-    (support_at), evaluated a chunk at a time."""
-    at = curve.support_at(t)
-    values = np.empty(len(at), dtype=np.float32)
+    (support_at), evaluated and kept a chunk at a time (`track` of the whole, without its
+    temporaries: at 100,000 applications they were 130 MB for one curve)."""
+    at = curve.support_at(t).astype(INDEX)
+    pieces = []
     for k in range(0, len(at), CHUNK):
-        values[k:k + CHUNK] = curve.value(t[at[k:k + CHUNK]])
-    return track(at, values)
+        part = at[k:k + CHUNK]
+        values = curve.value(t[part]).astype(np.float32)
+        keep = ~((values == 0) & ~np.signbit(values))
+        pieces.append((part[keep], values[keep]))
+    if len(pieces) == 1:
+        return Track(*pieces[0])
+    return Track(np.concatenate([p for p, _ in pieces] or [np.zeros(0, dtype=INDEX)]),
+                 np.concatenate([v for _, v in pieces] or [np.zeros(0, dtype=np.float32)]))
 
 
 @dataclass(eq=False, repr=False)
