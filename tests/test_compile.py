@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jsbridge
-from azeec.compiler import compile_source
+from azeec.compiler import Options, compile_source
 from azeec.pipeline.corrective import CorrectiveCurve
 from azeec.pipeline.keys import LINEAR_TOLERANCE
 from azeec.data.morphset import load_morphset
@@ -292,6 +292,20 @@ def test_stopping_after_schedule_reports_what_a_whole_compile_reports(name):
     assert [str(d) for d in whole.diagnostics] == [str(d) for d in bare.diagnostics]
     corrective = set(whole.timeline.curves) - set(bare.timeline.curves)
     assert corrective and all(isinstance(whole.timeline.curves[c], CorrectiveCurve) for c in corrective)
+
+
+@pytest.mark.parametrize("options", [Options(), Options(interpolation="cubic")], ids=["linear", "cubic"])
+def test_weights_made_as_the_file_is_written_are_the_same_bytes(options, monkeypatch):
+    """Past DEFER_ENTRIES (a long animation) the weights' arrays are made as the file is
+    written: the same file, whatever the threshold."""
+    import azeec.gltf.export as export
+    from azeec.gltf.container import Deferred
+    text = "big-threatening(no-worries(hot()))\nwith-worry(hot())\ntoo-scared-to-look(hot())\n"
+    eager = compile_source(text, "u.azee", options)
+    monkeypatch.setattr(export, "DEFER_ENTRIES", 0)
+    lean = compile_source(text, "u.azee", options, lean=True)
+    assert sum(isinstance(p, Deferred) for p in lean.glb.pieces) >= 2     # indices and values of a node
+    assert len(lean.glb) == len(eager.glb) and bytes(lean.glb) == eager.glb
 
 
 def test_a_lean_compile_lets_each_stage_go_and_writes_the_same_file(tmp_path, monkeypatch):

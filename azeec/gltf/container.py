@@ -133,6 +133,28 @@ def _finite(text: str) -> float:
     return value
 
 
+class Deferred:
+    """A piece of a GLB's binary made only as the file is written (`make()` yields its
+    parts), its length known before: a long animation's weights need not be held twice,
+    as keys and as the file's arrays."""
+    __slots__ = ("length", "make")
+
+    def __init__(self, length: int, make):
+        self.length, self.make = length, make
+
+    def __len__(self) -> int:
+        return self.length
+
+    def __iter__(self):
+        made = 0
+        for part in self.make():
+            part = memoryview(part).cast("B")
+            made += len(part)
+            yield part
+        if made != self.length:
+            raise AssertionError(f"a deferred piece made {made} bytes, not the {self.length} announced")
+
+
 class GlbFile:
     """A GLB container as the pieces it is written from: the header, the JSON chunk (space
     padded) and the BIN chunk (zero padded), whose binary may come in pieces. Its lengths are
@@ -157,10 +179,14 @@ class GlbFile:
         return self.size
 
     def __iter__(self):
-        return iter(self.pieces)
+        for piece in self.pieces:
+            if isinstance(piece, Deferred):
+                yield from piece
+            else:
+                yield piece
 
     def __bytes__(self) -> bytes:
-        return b"".join(self.pieces)
+        return b"".join(self)
 
 
 def glb_bytes(gltf: dict, blob: bytes | list[bytes]) -> bytes:

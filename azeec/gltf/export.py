@@ -24,7 +24,7 @@ from azeec.base.diagnostics import codes as diag
 from azeec.data.plan import plan as make_plan
 from azeec.data.profiles import MISSING
 from azeec.gltf.avatar import Avatar, MorphTarget
-from azeec.gltf.container import GlbFile, split
+from azeec.gltf.container import Deferred, GlbFile, split
 from azeec.pipeline.keys import Keyframes
 
 GENERATOR = f"azeec {__version__}"
@@ -140,10 +140,15 @@ def export_glb(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], na
     return bytes(export_file(avatar, keyframes, bindings, name, joint_rotations))
 
 
+DEFER_ENTRIES = 1 << 23     # keys' entries past which the weights are made as the file is written
+
+
 def export_file(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], name: str = "utterance",
-                joint_rotations=()) -> GlbFile:
+                joint_rotations=(), defer_entries: int | None = None) -> GlbFile:
     """export_glb's file as its pieces (the arrays it is made of, not copied): what the command
-    line writes, piece by piece."""
+    line writes, piece by piece. Past `defer_entries` entries in the tracks, the weights'
+    arrays are counted now and made again as the file is written (Deferred): at 100,000
+    applications they were 165 MB beside the keys, for three passes over them instead of one."""
     # The avatar's own objects are shared, never changed: only the lists that
     # grow are copied, and the objects that change (asset, buffer) are new.
     doc = dict(avatar.gltf)
@@ -177,6 +182,8 @@ def export_file(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], n
         accessors.append({k: v for k, v in fields.items() if v is not None})
         return len(accessors) - 1
 
+    limit = DEFER_ENTRIES if defer_entries is None else defer_entries
+    defer = sum(len(t.at) for t in keyframes.tracks) * len(keyframes.parts) > limit
     times = _finite(keyframes.times.astype(np.float32), "a key time")
     time_accessor = add_accessor(bufferView=add_view(times), componentType=FLOAT, count=len(times),
                                  type="SCALAR", min=[float(times.min())], max=[float(times.max())]) \
@@ -184,8 +191,10 @@ def export_file(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], n
     animation = {"name": name, "samplers": [], "channels": []}
     for binding in bindings:
         count = keyframes.count * len(keyframes.parts) * len(binding.target.names)
-        output = add_accessor(**_output_fields(_weights(binding, keyframes), count, add_view,
-                                               f"a weight of node {binding.target.node}"))
+        what = f"a weight of node {binding.target.node}"
+        fields = (_deferred_output_fields(binding, keyframes, count, add_view, what) if defer else
+                  _output_fields(_weights(binding, keyframes), count, add_view, what))
+        output = add_accessor(**fields)
         animation["samplers"].append({"input": time_accessor, "output": output,
                                       "interpolation": keyframes.interpolation})
         animation["channels"].append({"sampler": len(animation["samplers"]) - 1,
@@ -247,8 +256,8 @@ def _finite(values: np.ndarray, what: str) -> np.ndarray:
 KEY_CHUNK = 1 << 16      # keys whose weight vectors are put in order at once
 
 
-def _weights(binding: Binding, keyframes: Keyframes, chunk: int = KEY_CHUNK) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The node's sampler output as (position, float32 value) pairs, in increasing position,
+def _weights(binding: Binding, keyframes: Keyframes, chunk: int = KEY_CHUNK):
+    """The node's sampler output as (positions, float32 values) pairs, yielded in increasing position,
     in pieces of `chunk` keys: the output is a weight vector of all the node's targets per key
     and part (keys x parts x targets, C order); every position left out holds +0.0. A piece's
     pairs come part by part and target by target, each in key order, and are put in position
@@ -256,7 +265,6 @@ def _weights(binding: Binding, keyframes: Keyframes, chunk: int = KEY_CHUNK) -> 
     already). Pieces of keys keep the work arrays a piece's, not a long animation's."""
     parts, width = len(keyframes.parts), len(binding.target.names)
     index_dtype = _index_type(keyframes.count * parts * width)[1]     # as the file stores them: no copy
-    out = []
     for first in range(0, keyframes.count, chunk):
         keys = range(first, min(first + chunk, keyframes.count))
         found = []
@@ -276,13 +284,40 @@ def _weights(binding: Binding, keyframes: Keyframes, chunk: int = KEY_CHUNK) -> 
             flat[slot] = at.astype(np.int64) * (parts * width) + offset
             values[slot] = stored
             filled[at - first] += 1
-        out.append((flat, values))
-    return out
+        yield flat, values
+
+
+def _deferred_output_fields(binding: Binding, keyframes: Keyframes, count: int, add_view, what: str) -> dict:
+    """_output_fields with the sparse arrays made as the file is written: counted (and checked
+    finite) now, in one pass over the pieces of keys, kept by none."""
+    stored = total = 0
+    for _, values in _weights(binding, keyframes):
+        _finite(values, what)
+        stored += int(np.count_nonzero(values))
+        total += len(values)
+    index_type, index_dtype = _index_type(count)
+    if not (stored and stored * (4 + np.dtype(index_dtype).itemsize) < count * 4):
+        return _output_fields(_weights(binding, keyframes), count, add_view, what)
+    every = stored == total
+
+    def indices():
+        for flat, values in _weights(binding, keyframes):
+            yield (flat if every else flat[values != 0]).astype(index_dtype, copy=False)
+
+    def data():
+        for _, values in _weights(binding, keyframes):
+            yield values if every else values[values != 0]
+    return dict(componentType=FLOAT, count=int(count), type="SCALAR",
+                sparse={"count": stored,
+                        "indices": {"bufferView": add_view(Deferred(stored * np.dtype(index_dtype).itemsize, indices)),
+                                    "componentType": index_type},
+                        "values": {"bufferView": add_view(Deferred(stored * 4, data))}})
 
 
 def _output_fields(pieces: list[tuple[np.ndarray, np.ndarray]], count: int, add_view, what: str) -> dict:
     """The sampler output, `count` floats of which those at the pieces' positions are their
     values (all finite, E118): sparse over zeros when that is smaller, dense floats otherwise."""
+    pieces = list(pieces)
     for _, values in pieces:
         _finite(values, what)
     nonzero = [values != 0 for _, values in pieces]
