@@ -144,9 +144,9 @@ class Contributions:
     """Contributions to one morph as columns: every ramp a row (t0, t1, v0, v1, ease code),
     each contribution's rows a range of them, its weight, and an index into `sources`
     (rule, origin, block label, priority, span: one tuple per face block, shared by its
-    morphs). A `Contribution` object is made only when one is asked for (a diagnostic, the
-    trace, max and priority): at 100,000 applications a million of them, with their
-    envelopes and ramps, were most of the schedule's memory."""
+    morphs; an origin None is str(span)). A `Contribution` object is made only when one is
+    asked for (a diagnostic, the trace, max and priority): at 100,000 applications a million
+    of them, with their envelopes and ramps, were most of the schedule's memory."""
     __slots__ = ("rows", "offsets", "weights", "which", "sources")
 
     def __init__(self, rows: np.ndarray, offsets: np.ndarray, weights: np.ndarray, which: np.ndarray,
@@ -193,6 +193,7 @@ class Contributions:
         a, b = int(self.offsets[i]), int(self.offsets[i + 1])
         ramps = tuple(Ramp(t0, t1, v0, v1, EASE_NAME[int(code)]) for t0, t1, v0, v1, code in self.rows[a:b].tolist())
         rule, origin, block, priority, span = self.sources[int(self.which[i])]
+        origin = str(span) if origin is None else origin
         return Contribution(Envelope(ramps), float(self.weights[i]), rule, origin, block, priority, span)
 
     def __iter__(self):

@@ -58,9 +58,10 @@ def schedule(score: Score, library: Library, morphset: MorphSet, link_gap: float
     and the arrays at once."""
     _within_budget(score, library)
     blocks = score.face_blocks()
-    # (rule, origin, label, priority, span) of each face block: made before the motions, which
-    # are let go, so that these stay together in memory rather than pin the motions' pages
-    sources = [(b.rule, str(b.origin), b.label, library.combine.priority_of(b.rule), b.origin) for b in blocks]
+    # (rule, origin, label, priority, span) of each face block, the origin str(span) when asked:
+    # made before the motions, which are let go, so that these stay together in memory rather
+    # than pin the motions' pages
+    sources = [(b.rule, None, b.label, library.combine.priority_of(b.rule), b.origin) for b in blocks]
     motions = [block_motion(b, library.motions[b.motion.template]) for b in blocks]
     del blocks
     links = link(motions, link_gap) if link_gap >= 0 else []
