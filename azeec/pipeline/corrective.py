@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from azeec.pipeline.curves import MorphCurve, moving_ramps
+from azeec.pipeline.curves import MorphCurve, moving_ramps, release
 from azeec.pipeline.ramps import Contribution, Contributions, back_in_order, in_order, sorted_unique
 
 
@@ -87,6 +87,10 @@ class CorrectiveCurve:
 
     def may_leave_range(self) -> bool:
         return False
+
+    def release(self) -> None:
+        """Its own indexes (its factors are curves of their own, released as such)."""
+        release(self)
 
     def sources(self) -> Contributions:
         """Every factor's sources, factor by factor."""

@@ -202,9 +202,21 @@ class MorphCurve:
         has something to decide), found lazily."""
         return self.pools[0].overlapping_pairs()
 
+    def release(self) -> None:
+        """Let go of every index built over its contributions (a lean compile, once its keys
+        are placed): asked again, each is rebuilt."""
+        release(self)
+
     def sources(self) -> Contributions:
         """Its own contributions, then its antagonist's."""
         return Contributions.concat((self.own, self.borrowed))
+
+
+def release(curve) -> None:
+    """Drop a curve's cached properties (functools.cached_property keeps them in its __dict__)."""
+    for name, member in vars(type(curve)).items():
+        if isinstance(member, functools.cached_property):
+            curve.__dict__.pop(name, None)
 
 
 def moving_ramps(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

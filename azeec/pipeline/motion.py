@@ -49,11 +49,8 @@ class BlockMotion:
     ramps: dict[str, list[Ramp]] = field(default_factory=dict)
     weights: dict[str, float] = field(default_factory=dict)
     linkable: bool = True     # `link = false` in its template: never joined to another block
-    start: float = field(init=False)
-    end: float = field(init=False)
-
-    def __post_init__(self):
-        self.start, self.end = f32(self.block.start), f32(self.block.end)
+    start: float = 0.0        # the block's start and end as the file stores them (f32)
+    end: float = 0.0
 
 
 def swings(block: Block, template: MotionTemplate) -> int:
@@ -74,7 +71,7 @@ def block_motion(block: Block, template: MotionTemplate) -> BlockMotion:
     start, end = f32(block.start), f32(block.end)
     duration = end - start
     if duration < 2 * MIN_PHASE:
-        return BlockMotion(block, ease, start, end, weights=_weights(block))
+        return BlockMotion(block, ease, start, end, weights=_weights(block), start=start, end=end)
     share = template.max_share * duration
     onset = min(template.onset, share)
     offset = min(template.offset, share)
@@ -91,7 +88,7 @@ def block_motion(block: Block, template: MotionTemplate) -> BlockMotion:
         onset = offset = 0.5 * duration
     apex_start, apex_end = f32(start + onset), f32(end - offset)
     motion = BlockMotion(block, ease, apex_start, apex_end, weights=_weights(block),
-                         linkable=template.link)
+                         linkable=template.link, start=start, end=end)
     turns_fit = apex_end - apex_start >= 2 * MIN_PHASE * len(motion.weights)
     if kind == "alternate" and len(motion.weights) > 1 and turns_fit:
         _alternate(motion, template)
