@@ -154,7 +154,7 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
 
     def keys_of(timeline: Timeline) -> Keyframes:
         with clock("keys"):
-            return place_keys(timeline, key_options)
+            return place_keys(timeline, key_options, release=lean)
     if not keys:
         return Result(module, score, timeline, None, {}, None, tuple(diagnostics), duration)
     if options.sample_fps:

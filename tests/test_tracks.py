@@ -125,3 +125,30 @@ def test_the_weights_accessor_is_what_dense_rows_give(seed):
     assert views == eager
     for index, at, sums in driven(binding, keys):          # what overflow warnings read
         assert np.all(np.diff(at) > 0) and len(at) == len(sums)
+
+
+def test_tracks_of_lets_a_curve_go_after_its_last_use():
+    """A lean compile releases each curve once no later one asks for it: an AU a corrective
+    multiplies lives until the corrective's keys are made, and nothing is released without
+    release=True."""
+    from azeec.pipeline.tracks import tracks_of
+    events = []
+
+    class Curve:
+        def __init__(self, name, factors=()):
+            self.name, self.factors = name, factors
+
+        def release(self):
+            events.append(("release", self.name))
+    au1, au4, au12 = Curve("AU1"), Curve("AU4"), Curve("AU12")
+    corrective = Curve("AU1+AU4", (au1, au4))
+
+    def make(curve):
+        events.append(("make", curve.name))
+        return curve.name
+    assert tracks_of([au1, au4, au12, corrective], make) == ["AU1", "AU4", "AU12", "AU1+AU4"]
+    assert all(kind == "make" for kind, _ in events)
+    events.clear()
+    tracks_of([au1, au4, au12, corrective], make, release=True)
+    assert events == [("make", "AU1"), ("make", "AU4"), ("make", "AU12"), ("release", "AU12"),
+                      ("make", "AU1+AU4"), ("release", "AU1"), ("release", "AU4"), ("release", "AU1+AU4")]

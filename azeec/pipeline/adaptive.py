@@ -15,7 +15,7 @@ import numpy as np
 from azeec.pipeline.bends import CELLS, bending, cubic_peak, kinks
 from azeec.pipeline.ramps import sorted_unique
 from azeec.pipeline.schedule import Timeline
-from azeec.pipeline.tracks import Keyframes, changing_keys, kept, linear_track
+from azeec.pipeline.tracks import Keyframes, changing_keys, kept, linear_track, tracks_of
 
 LINEAR_TOLERANCE = 5e-4     # LINEAR: how far a segment may stray; viewers are checked at 1e-3
 _ROUNDING = 2.0 ** -24      # float32 rounding of a stored weight (at most 1)
@@ -23,15 +23,15 @@ _ROUNDS = 24                # at most this many rounds of adding keys where a se
 WINDOW = 1 << 13            # intervals keyed at once
 
 
-def linear_on(timeline: Timeline, t: np.ndarray) -> Keyframes:
+def linear_on(timeline: Timeline, t: np.ndarray, release: bool = False) -> Keyframes:
     """LINEAR keys at the times t: each curve's track where it is under way (neutral, 0,
-    everywhere else), as float32, as the file stores them."""
-    tracks = [linear_track(curve, t) for curve in timeline.curves.values()]
+    everywhere else), as float32, as the file stores them (release: tracks_of)."""
+    tracks = tracks_of(timeline.curves.values(), lambda curve: linear_track(curve, t), release)
     keep = changing_keys(tracks, len(t))
     return Keyframes("LINEAR", tuple(timeline.curves), t[keep].astype(np.float32), kept(tracks, keep))
 
 
-def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> Keyframes:
+def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE, release: bool = False) -> Keyframes:
     """The fewest LINEAR keys (as far as the bound goes) whose straight segments stay
     within `tolerance` of every curve.
 
@@ -55,7 +55,7 @@ def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> Keyf
         keys += _window_keys(curves, a[w:w + WINDOW], b[w:w + WINDOW], tolerance, carry)
     t = _f32_times(np.concatenate(keys))
     del keys, parts, edges, a, b        # not held while the tracks are made
-    return linear_on(timeline, t)
+    return linear_on(timeline, t, release)
 
 
 def _window_keys(curves, a: np.ndarray, b: np.ndarray, tolerance: float, carry: list[float]) -> list[np.ndarray]:

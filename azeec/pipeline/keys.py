@@ -26,7 +26,7 @@ from azeec.pipeline.bends import cubic_between, kinks
 from azeec.pipeline.curves import MorphCurve
 from azeec.pipeline.ramps import hermite, sorted_unique
 from azeec.pipeline.schedule import Timeline
-from azeec.pipeline.tracks import Keyframes, changing_keys, kept, track
+from azeec.pipeline.tracks import Keyframes, changing_keys, kept, track, tracks_of
 
 __all__ = ["LINEAR_TOLERANCE", "KeyOptions", "Keyframes", "place_keys", "linear_keys", "cubic_keys", "sampled_keys"]
 
@@ -143,21 +143,24 @@ def _on_times(times: np.ndarray, seen, curve: MorphCurve, side: float):
     return value, slope
 
 
-def place_keys(timeline: Timeline, options: KeyOptions = KeyOptions()) -> Keyframes:
-    """The morph keys of a timeline, placed as the options say."""
+def place_keys(timeline: Timeline, options: KeyOptions = KeyOptions(), release: bool = False) -> Keyframes:
+    """The morph keys of a timeline, placed as the options say. release=True (a lean compile):
+    each curve's indexes are let go once its keys are made (tracks.tracks_of)."""
     if options.sample_fps:
-        return sampled_keys(timeline, options.sample_fps)
+        return sampled_keys(timeline, options.sample_fps, release)
     if options.interpolation == "cubic":
-        return cubic_keys(timeline, options.tolerance)
-    return linear_keys(timeline, options.linear_tolerance)
+        return cubic_keys(timeline, options.tolerance, release)
+    return linear_keys(timeline, options.linear_tolerance, release)
 
 
-def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
+def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE, release: bool = False) -> Keyframes:
     morphs = tuple(timeline.curves)
-    own = [curve_keys(curve, tolerance) for curve in timeline.curves.values()]
+    own = tracks_of(timeline.curves.values(), lambda curve: curve_keys(curve, tolerance), release)
     t = sorted_unique(np.concatenate([np.array([0.0, _f32(timeline.duration)]), *(k.times for k in own)]))
     tracks = []
-    for keys in own:
+    own.reverse()
+    while own:          # each curve's own keys let go once its track is made
+        keys = own.pop()
         if not len(keys.times):
             tracks.append(track(np.zeros(0, dtype=np.int64), np.zeros(0)))
             continue
@@ -179,13 +182,13 @@ def _off_rest(value: float) -> bool:
     return not (value == 0 and not np.signbit(value))
 
 
-def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:
+def sampled_keys(timeline: Timeline, fps: float, release: bool = False) -> Keyframes:
     count = int(np.floor(timeline.duration * fps + 1e-9)) + 1
     t = np.arange(count, dtype=np.float64) / fps
     if t[-1] < timeline.duration - 1e-9:
         t = np.append(t, timeline.duration)
     t = t.astype(np.float32).astype(np.float64)
-    return linear_on(timeline, t)
+    return linear_on(timeline, t, release)
 
 
 def changing(values: np.ndarray, ins: np.ndarray | None = None, outs: np.ndarray | None = None) -> np.ndarray:

@@ -43,6 +43,27 @@ def track(at: np.ndarray, values: np.ndarray, ins: np.ndarray | None = None,
                  *(None if x is None else x[keep] for x in (ins, outs)))
 
 
+def tracks_of(curves, make, release: bool = False) -> list[Track]:
+    """make(curve) for each curve, in order. release=True (a lean compile): each curve lets go
+    of its indexes (curves.release) once no later curve asks for it (a corrective asks for its
+    AUs), so the tracks grow as the curves' indexes go: at 100,000 applications these were
+    ~100 MB at the peak."""
+    curves = list(curves)
+    last = {}
+    for i, curve in enumerate(curves):
+        for c in (curve, *getattr(curve, "factors", ())):
+            last[id(c)] = i
+    done: dict[int, list] = {}
+    for c in {id(c): c for curve in curves for c in (curve, *getattr(curve, "factors", ()))}.values():
+        done.setdefault(last[id(c)], []).append(c)
+    out = []
+    for i, curve in enumerate(curves):
+        out.append(make(curve))
+        for c in done.get(i, ()) if release else ():
+            c.release()
+    return out
+
+
 CHUNK = 1 << 18     # times a curve is evaluated at in one go: its temporaries stay small
 
 
@@ -150,7 +171,7 @@ def kept(tracks, keep: np.ndarray) -> tuple[Track, ...]:
     """The tracks on the keys `keep` leaves, their indices renumbered. A list of tracks is
     emptied as it goes, so each track is let go once its successor is made (the caller's
     tracks and the kept ones are not all held at once)."""
-    index = (np.cumsum(keep) - 1).astype(INDEX)
+    index = np.cumsum(keep, dtype=INDEX) - 1
     out = []
     pending = tracks if isinstance(tracks, list) else list(tracks)
     pending.reverse()
