@@ -13,17 +13,17 @@ plan.py chooses a profile for each mesh node of one avatar and resolves every mo
 from __future__ import annotations
 
 import re
-import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 from pathlib import Path
 
 from azeec.base import cache
 from azeec.base.diagnostics import CompileError
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_GAIN, MAX_PROFILE_BYTES, read_text
-from azeec.data.tomlfile import unknown_keys
+from azeec.data.tomlfile import loads, unknown_keys
 from azeec.data.morphset import MorphSet, load_morphset
 from azeec.base.resources import data
+from azeec.base.records import stored
 
 EXACT, APPROX, MISSING = "exact", "approx", "missing"
 KINDS = ("identity", "facs", "table")
@@ -38,7 +38,7 @@ def fold(name: str) -> str:
     return re.sub(r"[^0-9a-z]", "", name.lower())
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Entry:
     """One way a profile moves an AZee morph: its targets and their gains."""
     quality: str                      # exact | approx
@@ -46,7 +46,7 @@ class Entry:
     note: str = ""
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class Profile:
     """How one kind of avatar names its morph targets (morphsets/profiles/)."""
     name: str
@@ -147,8 +147,8 @@ def parse_profile(text: str, source: str, morphset: MorphSet | None = None, user
     def bad(message: str):
         return CompileError(diag.profile_problem(source=source, message=message))
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+        doc = loads(text)
+    except ValueError as exc:
         raise bad(f"not valid TOML: {exc}") from None
     if user:
         problems = unknown_keys(doc, PROFILE_KEYS, text, source, diag.unknown_profile_key, "a profile")
