@@ -10,9 +10,12 @@ every interval at once.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from azeec.pipeline.bends import CELLS, bending, cubic_peak, kinks
+from azeec.pipeline.curves import ranges
 from azeec.pipeline.ramps import sorted_unique
 from azeec.pipeline.schedule import Timeline
 from azeec.pipeline.tracks import Keyframes, changing_keys, kept, linear_track
@@ -61,6 +64,7 @@ def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE) -> Keyf
 def _window_keys(curves, a: np.ndarray, b: np.ndarray, tolerance: float, carry: list[float]) -> list[np.ndarray]:
     """The inner keys of the intervals [a, b) of one window."""
     envelope, bends = bending(curves, a, b)           # |f''| at most, per interval and grid point
+    bent = _Bent(bends, len(a))
     root = np.sqrt(envelope / (8.0 * tolerance))
     # segments each cell needs: the integral of sqrt(|f''| / (8 tolerance)), |f''| linear across the cell
     r0, r1 = root[:, :-1], root[:, 1:]
@@ -71,21 +75,24 @@ def _window_keys(curves, a: np.ndarray, b: np.ndarray, tolerance: float, carry: 
     # no more segments than float32 has times in the interval (about 1 ms apart after 2.3 hours)
     most = np.maximum(1, np.floor((b - a) / np.spacing(b.astype(np.float32)))).astype(np.int64)
     todo = np.flatnonzero(total > 0)                   # where some curve bends
-    inner: dict[int, np.ndarray] = {}
+    spreads = []        # per round: the intervals spread, and their inner keys (an interval's last are its keys)
     for round_ in range(_ROUNDS):
         if not len(todo):
             break
         if len(carry) == round_:
             carry.append(0.0)
-        spread, carry[round_] = _spread(mass, total, count, a, b, todo, carry[round_])
-        inner.update(spread)
-        worst = _worst_segments(bends, a, b, inner, todo, tolerance)
+        rows, inner, which, carry[round_] = _spread(mass, total, count, a, b, todo, carry[round_])
+        spreads.append((rows, inner, which))
+        worst = _worst_segments(bent, a, b, todo, inner, np.searchsorted(todo, rows)[which], tolerance)
         todo, worst = todo[worst > tolerance], worst[worst > tolerance]
         # a chord's error goes as the square of its length: as many more keys as that says
         more = np.minimum(most[todo], np.maximum(count[todo] + 1, np.ceil(count[todo] * np.sqrt(worst / tolerance))))
         todo, more = todo[more > count[todo]], more[more > count[todo]]
         count[todo] = more
-    return list(inner.values())
+    last = np.full(len(a), -1)
+    for round_, (rows, _, _) in enumerate(spreads):
+        last[rows] = round_
+    return [inner[last[rows[which]] == round_] for round_, (rows, inner, which) in enumerate(spreads)]
 
 
 def _f32_times(t: np.ndarray) -> np.ndarray:
@@ -93,13 +100,15 @@ def _f32_times(t: np.ndarray) -> np.ndarray:
     return sorted_unique(np.asarray(t, dtype=float).astype(np.float32).astype(np.float64))
 
 
-def _spread(mass, total, count, a, b, rows, carry: float = 0.0) -> tuple[dict[int, np.ndarray], float]:
+def _spread(mass, total, count, a, b, rows, carry: float = 0.0):
     """The inner keys of the intervals `rows`: count - 1 of them, at equal steps of the
     interval's cumulative mass, which grows linearly across each cell; and where the running
-    sum of mass over the rows, which starts at `carry`, ends."""
+    sum of mass over the rows, which starts at `carry`, ends. Returns the rows that have
+    inner keys, the keys (in time order, row by row), the position in those rows of each
+    key's, and the running sum's end."""
     rows = rows[count[rows] > 1]
     if not len(rows):
-        return {}, carry
+        return rows, np.zeros(0), np.zeros(0, dtype=np.int64), carry
     cells = mass[rows]
     cum = np.cumsum(cells, axis=1)
     n = count[rows]
@@ -114,67 +123,126 @@ def _spread(mass, total, count, a, b, rows, carry: float = 0.0) -> tuple[dict[in
     inside = cells[which, cell]
     frac = np.clip((level - before) / np.where(inside > 0, inside, 1.0), 0.0, 1.0)
     t = a[rows][which] + (cell + frac) * (b - a)[rows][which] / CELLS
-    bounds = np.searchsorted(which, np.arange(len(rows) + 1))
-    return {int(i): t[bounds[k]:bounds[k + 1]] for k, i in enumerate(rows)}, float(flat[-1])
+    return rows, t, which, float(flat[-1])
 
 
-def _worst_segments(bends, a, b, inner, rows, tolerance: float) -> np.ndarray:
+class _Bent:
+    """A window's bends in one set of arrays: every curve's (interval, f'') rows side by side,
+    in interval order, and the steps of f'' from each grid point to the next."""
+
+    def __init__(self, bends, intervals: int):
+        rows = np.concatenate([bend.rows for bend in bends]) if bends else np.zeros(0, dtype=np.int64)
+        order = np.argsort(rows, kind="stable")
+        self.rows = rows[order]
+        self.f2 = (np.concatenate([bend.f2 for bend in bends]) if bends else np.zeros((0, CELLS + 1)))[order]
+        self.step = np.zeros_like(self.f2)
+        self.step[:, :-1] = self.f2[:, 1:] - self.f2[:, :-1]
+        self.spread = (np.concatenate([bend.spread for bend in bends]) if bends else np.zeros(0))[order]
+        self.peak = (np.concatenate([bend.peak for bend in bends]) if bends else np.zeros(0))[order]
+        self.first = np.searchsorted(self.rows, np.arange(intervals + 1))      # interval i's: first[i]:first[i + 1]
+
+
+@dataclass(eq=False, repr=False)
+class _Segments:
+    """The keys of the intervals _worst_segments checks, on their grid, and the segments between."""
+    cell: np.ndarray        # per key: the grid cell it is in (the last cell for the interval's end)
+    frac: np.ndarray        # per key: how far into the cell
+    owner: np.ndarray       # per segment: its interval, in the rows checked
+    x0: np.ndarray          # per segment: where it starts and ends on the grid
+    x1: np.ndarray
+    length: np.ndarray      # seconds
+    first: np.ndarray       # the first grid point strictly inside, and how many are
+    inside: np.ndarray
+    limit: np.ndarray       # a segment whose (|f''| + D + spread) bound is at most this is within 0.99 tolerance
+
+
+_PAIRS = 1 << 15        # (bend, key) pairs checked at once: the work arrays stay in cache
+
+
+def _worst_segments(bent: _Bent, a, b, rows, inner, owner, tolerance: float) -> np.ndarray:
     """The most any segment of each interval in `rows` can stray from a curve, as the file
     plays it (float32 times and values, straight lines between), plus the rounding of its
-    two values; exact where it passes `tolerance`, and below it elsewhere: a curve whose
-    |f''| keeps even the interval's longest segment well within it is not looked at segment
-    by segment (the terms below are each at most h^2 |f''| / 8, twice that, and the spread).
+    two values; exact where it passes `tolerance`, and below it elsewhere: a segment whose
+    bound (below) keeps it within 0.99 of it is not looked at closer. `inner`: the
+    intervals' inner keys, in time order, each of the interval at `owner` in rows.
 
     On a segment of length h, the chord's error is e(s) = -h^2 int g(s, x) f''(x) dx with
     g >= 0 the Green's function of e'' on [0, 1] (e = 0 at both ends, int g = (s - s^2) / 2).
     With f'' the line between its values at the segment's ends, e is a cubic whose largest
     value has a closed form; grid points inside the segment, off that line by up to D, add
-    at most h^2 D / 8, and so does the spread of f'' around the grid's lines."""
-    own = [inner.get(int(i), np.zeros(0)) for i in rows]
-    which = np.concatenate([np.arange(len(rows)).repeat(2), np.repeat(np.arange(len(rows)), [len(k) for k in own])])
-    t = np.concatenate([np.stack([a[rows], b[rows]], axis=1).reshape(-1), *own]).astype(np.float32).astype(np.float64)
-    order = np.lexsort((t, which))
-    which, t = which[order], t[order]
+    at most h^2 D / 8, and so does the spread of f'' around the grid's lines. The cubic is at
+    most h^2 max |f''| / 8 and D at most the grid points' reach past the line's ends: that
+    bound, or the cruder one of the longest segment and the interval's largest |f''|, is
+    all four in five segments of a curve need."""
+    # each interval's keys in time order, as float32: its start, its inner keys, its end
+    n = 2 + np.bincount(owner, minlength=len(rows))
+    which = np.repeat(np.arange(len(rows)), n)
+    t = np.empty(len(which))
+    ends = np.concatenate([np.cumsum(n) - n, np.cumsum(n) - 1])
+    t[ends] = np.concatenate([a[rows], b[rows]])
+    between = np.ones(len(t), dtype=bool)
+    between[ends] = False
+    t[between] = inner
+    t = t.astype(np.float32).astype(np.float64)
     distinct = np.concatenate(([True], (which[1:] != which[:-1]) | (t[1:] != t[:-1])))
     which, t = which[distinct], t[distinct]
-    segment = which[1:] == which[:-1]                   # consecutive keys of one interval
-    owner, left, right = which[1:][segment], t[:-1][segment], t[1:][segment]
-    x0 = np.clip((left - a[rows][owner]) / ((b - a)[rows] / CELLS)[owner], 0.0, CELLS)
-    x1 = np.clip((right - a[rows][owner]) / ((b - a)[rows] / CELLS)[owner], 0.0, CELLS)
+    x = np.clip((t - a[rows][which]) / ((b - a)[rows] / CELLS)[which], 0.0, CELLS)    # on the grid
+    starts = np.flatnonzero(which[1:] == which[:-1])   # the key each segment starts at
+    x0, x1, length = x[starts], x[starts + 1], t[starts + 1] - t[starts]
     first = np.floor(x0).astype(np.int64) + 1          # grid points strictly inside: first, first + 1, ...
-    inside = np.maximum(np.ceil(x1).astype(np.int64) - first, 0)
+    cell = np.minimum(np.floor(x).astype(np.int64), CELLS - 1)
+    room = 0.99 * tolerance - 2 * _ROUNDING           # what the bound leaves f'' (a hair less, for rounding)
+    limit = room * 8 / (length * length * (1 + 1e-9)) if room > 0 else np.full(len(length), -np.inf)
+    keys = _Segments(cell, x - cell, which[starts], x0, x1, length, first,
+                     np.maximum(np.ceil(x1).astype(np.int64) - first, 0), limit)
+    bounds = np.searchsorted(keys.owner, np.arange(len(rows) + 1))   # each interval's segments: a range
     worst = np.zeros(len(rows))
-    position = np.full(len(a), -1)
-    position[rows] = np.arange(len(rows))
-    bounds = np.searchsorted(owner, np.arange(len(rows) + 1))   # each interval's segments: a range
-    longest = np.zeros(len(rows))
-    np.maximum.at(longest, owner, right - left)
-    for bend in bends:
-        mine = position[bend.rows]
-        k = np.flatnonzero(mine >= 0)                   # the bend's rows among the intervals checked
-        h = longest[mine[k]]
-        k = k[h * h * (3 * bend.peak[k] + bend.spread[k]) / 8 + 2 * _ROUNDING > 0.99 * tolerance]
-        if not len(k):
-            continue
-        lo, n = bounds[mine[k]], np.diff(bounds)[mine[k]]
-        k = np.repeat(k, n)
-        seg = np.repeat(lo - (np.cumsum(n) - n), n) + np.arange(len(k))
-        f2 = bend.f2.reshape(-1)
-
-        def at(x):      # f'' between grid points: the line between theirs
-            cell = np.minimum(np.floor(x).astype(np.int64), CELLS - 1)
-            flat = k * (CELLS + 1) + cell
-            return f2[flat] + (x - cell) * (f2[flat + 1] - f2[flat])
-        low, high = at(x0[seg]), at(x1[seg])
-        error = cubic_peak(low, high)
-        off = np.zeros(len(seg))
-        n = inside[seg]
-        many = np.repeat(np.arange(len(seg)), n)
-        if len(many):
-            j = first[seg][many] + np.arange(len(many)) - np.repeat(np.cumsum(n) - n, n)
-            x, y = x0[seg][many], x1[seg][many]
-            line = low[many] + (j - x) / (y - x) * (high - low)[many]
-            np.maximum.at(off, many, np.abs(f2[k[many] * (CELLS + 1) + j] - line))
-        error = (right - left)[seg] ** 2 * (error + (off + bend.spread[k]) / 8) + 2 * _ROUNDING
-        np.maximum.at(worst, owner[seg], error)
+    # the bends of the intervals, but those whose f'' keeps even the longest segment within
+    lo, hi = bent.first[rows], bent.first[rows + 1]
+    entry, mine = ranges(lo, hi), np.repeat(np.arange(len(rows)), hi - lo)
+    h = np.maximum.reduceat(length, bounds[:-1])[mine]
+    keep = h * h * (3 * bent.peak[entry] + bent.spread[entry]) / 8 + 2 * _ROUNDING > 0.99 * tolerance
+    entry, mine = entry[keep], mine[keep]
+    span = bounds[mine + 1] - bounds[mine] + 1          # each bend's keys: its interval's
+    cut = np.searchsorted(np.cumsum(span), np.arange(_PAIRS, int(span.sum()) + _PAIRS, _PAIRS), "left") + 1
+    for lo, hi in zip(np.concatenate(([0], cut[:-1])), cut):
+        _worst_of(bent, keys, entry[lo:hi], starts[bounds[mine[lo:hi]]], bounds[mine[lo:hi]], span[lo:hi], worst)
     return worst
+
+
+def _worst_of(bent: _Bent, keys: _Segments, entry, key0, seg0, span, worst) -> None:
+    """_worst_segments' segments of the bends `entry`, whose intervals' keys start at key0
+    and segments at seg0 (`span` keys each): their errors raise `worst` (by interval)."""
+    offset = np.cumsum(span) - span
+    key = np.repeat(key0 - offset, span) + np.arange(int(span.sum()))
+    bend = np.repeat(entry, span)
+    f2 = bent.f2.reshape(-1)
+    flat = bend * (CELLS + 1) + keys.cell[key]
+    at = f2[flat] + keys.frac[key] * bent.step.reshape(-1)[flat]      # f'' at the keys: the grid's line
+    pair = np.arange(len(key) - len(span)) + np.repeat(np.arange(len(span)), span - 1)   # (bend, segment) by its first key
+    low, high, k = at[pair], at[pair + 1], bend[pair]
+    seg = np.repeat(seg0 - offset, span - 1) + pair
+    # the bound: the grid points inside past [min, max] of the line's ends (segments with
+    # more than two inside, a few in a hundred, are looked at closer all the same)
+    near, far = np.minimum(low, high), np.maximum(low, high)
+    m = keys.inside[seg]
+    one = k * (CELLS + 1) + keys.first[seg]           # in the row: first <= 16
+    g0, g1 = f2[one], f2[one + (m > 1)]
+    reach = np.maximum(np.maximum(g0, g1) - near, far - np.minimum(g0, g1))
+    reach[m == 0] = 0.0
+    reach[m > 2] = np.inf
+    close = np.flatnonzero(np.maximum(far, -near) + reach + bent.spread[k] > keys.limit[seg])
+    if not len(close):
+        return
+    low, high, k, seg = low[close], high[close], k[close], seg[close]
+    error = cubic_peak(low, high)
+    off = np.zeros(len(seg))
+    n = keys.inside[seg]
+    many = np.repeat(np.arange(len(seg)), n)
+    if len(many):
+        j = keys.first[seg][many] + np.arange(len(many)) - np.repeat(np.cumsum(n) - n, n)
+        x, y = keys.x0[seg][many], keys.x1[seg][many]
+        line = low[many] + (j - x) / (y - x) * (high - low)[many]
+        np.maximum.at(off, many, np.abs(f2[k[many] * (CELLS + 1) + j] - line))
+    error = keys.length[seg] ** 2 * (error + (off + bent.spread[k]) / 8) + 2 * _ROUNDING
+    np.maximum.at(worst, keys.owner[seg], error)

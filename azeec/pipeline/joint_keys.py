@@ -8,12 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from azeec.pipeline.curves import MorphCurve
-from azeec.pipeline.joints import AXES, angle_between, load_joints, quaternions
+from azeec.pipeline.joints import AXES, angle_between, load_joints, quaternion_parts, quaternions, sin_cos
 from azeec.pipeline.keys import MAX_DEPTH, PROBES, ROTATION_TOLERANCE, KeyOptions, changing
 from azeec.pipeline.ramps import sorted_unique
 from azeec.pipeline.schedule import Timeline
 
-CHUNK = 1 << 14     # intervals checked at once
+CHUNK = 1 << 12     # intervals checked at once: the work arrays stay in cache
+DOT_MARGIN = 1e-9   # a cosine this far from the threshold decides without strays
 
 @dataclass(eq=False, repr=False)
 class RotationKeys:
@@ -33,6 +34,13 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
         v = {a: channels[a].value(t) if a in channels else np.zeros_like(t) for a in AXES}
         return quaternions(v["yaw"], v["pitch"], v["roll"]), v
 
+    def parts(t):                   # the curves' rotation at sorted t as (x, y, z, w) arrays
+        v = {a: np.zeros_like(t) for a in AXES}
+        for axis, curve in channels.items():
+            at = curve.support_at(t)            # elsewhere it is 0
+            v[axis][at] = curve.value(t[at])
+        return quaternion_parts(v["yaw"], v["pitch"], v["roll"])
+
     knots = [0.0, duration] + [k for c in channels.values() for k in c.knots()]
     times = sorted_unique(np.clip(np.array(knots), 0.0, duration).astype(np.float32).astype(np.float64))
     a, b = times[:-1], times[1:]
@@ -40,6 +48,7 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
     # channel holds, its keys at a and b are the rotation all through: nothing to check
     check = _moving(channels.values(), a, b) & _changing(channels.values(), a, b)
     a, b = a[check], b[check]
+
     def strays(a, b, qa, qb):       # the most a viewer's rotation strays from the curves' in each [a, b]
         u = PROBES[None, :]
         probe = a[:, None] + (b - a)[:, None] * u
@@ -49,14 +58,22 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
             worst = np.maximum(worst, angle_between(between, exact).max(axis=1))
         return worst
 
+    def off(a, b, qa, qb):          # strays(a, b, qa, qb) > tolerance: the clear cases by cosines, the rest by strays
+        over, unsure = _strays_past(parts, a, b, qa, qb, tolerance)
+        close = np.flatnonzero(unsure)
+        over[close] = strays(a[close], b[close], qa[close], qb[close]) > tolerance
+        return over
+
     qa, qb = rotation(a)[0], rotation(b)[0]     # the ends' rotations, carried to the halves
     for _ in range(MAX_DEPTH):
         if not len(a):
             break
         # a chunk of intervals at a time: the probes' quaternions are ~30 floats an interval
-        worst = np.concatenate([strays(a[k:k + CHUNK], b[k:k + CHUNK], qa[k:k + CHUNK], qb[k:k + CHUNK])
-                                for k in range(0, len(a), CHUNK)])
-        bad = (worst > tolerance) & (b - a > 2e-4)
+        bad = np.zeros(len(a), dtype=bool)
+        long = np.flatnonzero(b - a > 2e-4)
+        for k in range(0, len(long), CHUNK):
+            i = long[k:k + CHUNK]
+            bad[i] = off(a[i], b[i], qa[i], qb[i])
         if not bad.any():
             break
         mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
@@ -64,6 +81,8 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
         times = sorted_unique(np.concatenate([times, mid]))
         a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
         qa, qb = np.concatenate([qa[bad], qm]), np.concatenate([qm, qb[bad]])
+        order = np.argsort(a, kind="stable")        # in time order, so are the probes
+        a, b, qa, qb = a[order], b[order], qa[order], qb[order]
     q, v = rotation(times)
     keep = changing(q.T)
     return RotationKeys(bone, times[keep], q[keep], {k: x[keep] for k, x in v.items()})
@@ -89,6 +108,38 @@ def _changing(channels, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         begun = np.searchsorted(starts, b, "left")           # ramps that begin before b
         changing |= (begun > 0) & (reach[np.maximum(begun - 1, 0)] > a)
     return changing
+
+
+def _strays_past(parts, a: np.ndarray, b: np.ndarray, qa: np.ndarray, qb: np.ndarray, tolerance: float):
+    """Where strays(a, b, qa, qb) > tolerance is plain from the cosines of the angles (no
+    arccos, no (n, probes, 4) arrays): (over, unsure) per interval. A probe's angle passes
+    `tolerance` where its cosine falls below cos(tolerance / 2); both ways of computing that
+    cosine are within ~1e-15 of it, so one clear of the threshold by DOT_MARGIN decides as
+    strays would. Unsure: some probe within the margin, or ends nearly half a turn apart
+    (where the sign that picks the shorter arc is rounding's)."""
+    u = PROBES[None, :]
+    probe = a[:, None] + (b - a)[:, None] * u
+    e = [x.reshape(probe.shape) for x in parts(probe.reshape(-1))]
+    qa, qb = np.ascontiguousarray(qa.T), np.ascontiguousarray(qb.T)
+    dot = qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2] + qa[3] * qb[3]
+    flip = np.where(dot < 0, -1.0, 1.0)[:, None]
+    cos = np.minimum(np.abs(dot), 1.0)
+    theta = np.arccos(cos)[:, None]
+    s = sin_cos(theta)[0]
+    small = s < 1e-9
+    safe = np.where(small, 1.0, s)
+    w0 = np.where(small, 1.0 - u, sin_cos((1.0 - u) * theta)[0] / safe)
+    w1 = np.where(small, u, sin_cos(u * theta)[0] / safe)
+    da = qa[0][:, None] * e[0] + qa[1][:, None] * e[1] + qa[2][:, None] * e[2] + qa[3][:, None] * e[3]
+    db = flip * (qb[0][:, None] * e[0] + qb[1][:, None] * e[1] + qb[2][:, None] * e[2] + qb[3][:, None] * e[3])
+    slerp = np.abs(w0 * da + w1 * db).min(axis=1)
+    na, nb = (np.sum(q * q, axis=0)[:, None] for q in (qa, qb))
+    norm = np.sqrt((1.0 - u) ** 2 * na + u * u * nb + 2.0 * u * (1.0 - u) * cos[:, None])
+    nlerp = np.abs(((1.0 - u) * da + u * db) / norm).min(axis=1)
+    closest = np.minimum(slerp, nlerp)                 # the smallest cosine: the largest angle
+    limit = np.cos(np.radians(tolerance) / 2)
+    unsure = ~((closest < limit - DOT_MARGIN) | (closest > limit + DOT_MARGIN)) | (np.abs(dot) < 1e-6)
+    return (closest < limit) & ~unsure, unsure
 
 
 def _slerp(qa: np.ndarray, qb: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -150,6 +150,28 @@ def quaternions(yaw, pitch, roll) -> np.ndarray:
     return np.stack(_product(_product(qy, qp), qr), -1)
 
 
+def quaternion_parts(yaw, pitch, roll) -> tuple[np.ndarray, ...]:
+    """quaternions' (x, y, z, w) as four arrays, within a few units in the last place of it:
+    its products without the terms its zero components leave, on sin_cos (joint_keys' quick
+    look at its probes, whose decisions allow for that; the keys come from quaternions)."""
+    (sy, cy), (sp, cp), (sr, cr) = (sin_cos(np.radians(np.asarray(a, dtype=np.float64)) * 0.5)
+                                    for a in (yaw, pitch, roll))
+    x, y, z, w = cy * -sp, sy * cp, sy * sp, cy * cp            # turn, then raise
+    return x * cr - y * sr, x * sr + y * cr, z * cr - w * sr, w * cr + z * sr     # then tilt
+
+
+def sin_cos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """sin x and cos x within a few units in the last place, from tan(x / 2) where every
+    |x| <= 3 (numpy's tan runs vectorised, its float64 sin and cos do not: about a tenth of
+    their time)."""
+    if not np.all(np.abs(x) <= 3.0):
+        return np.sin(x), np.cos(x)
+    t = np.tan(0.5 * x)
+    t2 = t * t
+    inverse = 1.0 / (1.0 + t2)
+    return 2.0 * t * inverse, (1.0 - t2) * inverse
+
+
 def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton products a * b of (..., 4) quaternions stored (x, y, z, w)."""
     return np.stack(_product(np.moveaxis(a, -1, 0), np.moveaxis(b, -1, 0)), -1)

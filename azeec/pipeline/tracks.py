@@ -43,7 +43,7 @@ def track(at: np.ndarray, values: np.ndarray, ins: np.ndarray | None = None,
                  *(None if x is None else x[keep] for x in (ins, outs)))
 
 
-CHUNK = 1 << 18     # times a curve is evaluated at in one go: its temporaries stay small
+CHUNK = 1 << 16     # times a curve is evaluated at in one go: its temporaries stay in cache
 
 
 def linear_track(curve, t: np.ndarray) -> Track:
