@@ -13,7 +13,8 @@ from azeec.compiler import compile_source
 from azeec.pipeline.curves_reference import reference_quaternion
 from azeec.base.diagnostics import CompileError
 from azeec.dev.inspect import accessor_array, read_glb
-from azeec.pipeline.joints import aim, angle_between, load_joints, local_rotations, multiply, quaternions, rig
+from azeec.pipeline.joints import (aim, angle_between, load_joints, local_rotations, multiply, quaternion_parts,
+                                   quaternions, rig, sin_cos)
 from azeec.pipeline.keys import ROTATION_TOLERANCE
 
 BUDGET_BYTES_PER_S = 4096
@@ -136,6 +137,52 @@ def test_rotation_keys_follow_the_channels_within_tolerance(text):
         assert angle_between(played, exact).max() < ROTATION_TOLERANCE + 0.01, bone
         checked += len(t)
     assert checked
+
+
+
+def test_quaternion_parts_and_sin_cos_follow_numpy():
+    """The quick look's quaternions and sines (joint_keys' probes) are within a few units in
+    the last place of quaternions' and numpy's, the same numbers but for the sign of a zero
+    where the angles are whole degrees."""
+    rng = np.random.default_rng(3)
+    angles = rng.uniform(-70, 70, (3, 5000))
+    angles[:, :100] = rng.integers(-3, 4, (3, 100)).astype(float)        # zeros, whole degrees
+    parts = np.stack(quaternion_parts(*angles), -1)
+    assert np.max(np.abs(parts - quaternions(*angles))) < 1e-15
+    x = np.concatenate([rng.uniform(-3, 3, 5000), [0.0, -0.0, 3.0, -3.0]])
+    for wide in (x, x * 4):         # past |x| = 3, numpy's own
+        sine, cosine = sin_cos(wide)
+        assert np.max(np.abs(sine - np.sin(wide))) < 1e-15 and np.max(np.abs(cosine - np.cos(wide))) < 1e-15
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_rotation_keys_from_cosines_are_those_of_strays(seed, monkeypatch):
+    """rotation_keys decides most intervals from the cosines of the probes' angles and leaves
+    the near ones to strays: the very keys of asking strays about every interval."""
+    from azeec.pipeline import joint_keys
+    from randomcurves import random_timeline
+    timeline = random_timeline(seed)
+    channels = dict(zip(("yaw", "pitch", "roll"), timeline.curves.values()))
+    rng = np.random.default_rng(seed)
+    tolerance = float(rng.choice([ROTATION_TOLERANCE, 0.02, 0.003]))
+    quick = joint_keys.rotation_keys("head", channels, timeline.duration, tolerance)
+    monkeypatch.setattr(joint_keys, "_strays_past", lambda parts, a, *rest: (np.zeros(len(a), bool), np.ones(len(a), bool)))
+    monkeypatch.setattr(joint_keys, "CHUNK", int(rng.choice([1, 5, 1 << 12])))
+    every = joint_keys.rotation_keys("head", channels, timeline.duration, tolerance)
+    assert quick.times.tobytes() == every.times.tobytes() and quick.rotations.tobytes() == every.rotations.tobytes()
+
+
+@pytest.mark.parametrize("text", ["too-scared-to-look(hot())", "key(1.2, 'motion, 'oscillate, cstr(morph('AU51, .8), "
+                                  "morph('AU55, .6), morph('AU53, .5)))"])
+def test_rotation_keys_from_cosines_are_those_of_strays_on_head_moves(text, monkeypatch):
+    from azeec.pipeline import joint_keys
+    result = compiled(text + "\n", export=False)
+    monkeypatch.setattr(joint_keys, "_strays_past", lambda parts, a, *rest: (np.zeros(len(a), bool), np.ones(len(a), bool)))
+    every = joint_keys.bone_keys(result.timeline)
+    assert every.keys() == result.rotations.keys()
+    for bone, keys in result.rotations.items():
+        assert keys.times.tobytes() == every[bone].times.tobytes()
+        assert keys.rotations.tobytes() == every[bone].rotations.tobytes()
 
 
 # -- the file, read back -----------------------------------------------------------------

@@ -213,3 +213,70 @@ def test_keys_placed_window_by_window_are_those_of_one_window(seed, monkeypatch)
     assert whole.times.tobytes() == windowed.times.tobytes()
     assert all(a.at.tobytes() == b.at.tobytes() and a.values.tobytes() == b.values.tobytes()
                for a, b in zip(whole.tracks, windowed.tracks))
+
+
+def per_curve_worst(bent, a, b, rows, inner, owner, tolerance: float) -> np.ndarray:
+    """The reference for adaptive._worst_segments: every segment of every interval against
+    every curve bending there, one at a time, with nothing left out by a bound."""
+    from azeec.pipeline.adaptive import _ROUNDING
+    from azeec.pipeline.bends import CELLS, cubic_peak
+    worst = np.zeros(len(rows))
+    for p, i in enumerate(rows):
+        t = np.unique(np.concatenate([[a[i]], inner[owner == p], [b[i]]]).astype(F32).astype(float))
+        x = np.clip((t - a[i]) / ((b[i] - a[i]) / CELLS), 0.0, CELLS)
+        for e in range(bent.first[i], bent.first[i + 1]):
+            f2 = bent.f2[e]
+
+            def at(x):          # f'' between grid points: the line between theirs
+                cell = min(int(np.floor(x)), CELLS - 1)
+                return f2[cell] + (x - cell) * (f2[cell + 1] - f2[cell])
+            for s in range(len(t) - 1):
+                x0, x1 = x[s], x[s + 1]
+                low, high = at(x0), at(x1)
+                off = max([abs(f2[j] - (low + (j - x0) / (x1 - x0) * (high - low)))
+                           for j in range(int(np.floor(x0)) + 1, int(np.ceil(x1)))], default=0.0)
+                error = cubic_peak(np.array([low]), np.array([high]))[0]
+                error = (t[s + 1] - t[s]) ** 2 * (error + (off + bent.spread[e]) / 8) + 2 * _ROUNDING
+                worst[p] = max(worst[p], error)
+    return worst
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_worst_segments_in_one_pass_are_those_of_each_segment_and_curve(seed, monkeypatch):
+    """adaptive._worst_segments checks every curve's segments at once, and closely only those
+    a bound leaves near the tolerance: where a segment of some curve strays past it, the
+    worst is exactly the per-segment, per-curve reference's; elsewhere both are within it."""
+    from azeec.pipeline import adaptive
+    rng = np.random.default_rng(seed)
+    fast = adaptive._worst_segments
+
+    def compared(bent, a, b, rows, inner, owner, tolerance):
+        got = fast(bent, a, b, rows, inner, owner, tolerance)
+        want = per_curve_worst(bent, a, b, rows, inner, owner, tolerance)
+        over = want > tolerance
+        assert np.array_equal(got[over], want[over]) and np.all(got[~over] <= tolerance)
+        return got
+    monkeypatch.setattr(adaptive, "_worst_segments", compared)
+    monkeypatch.setattr(adaptive, "_PAIRS", int(rng.choice([1, 7, 1 << 15])))     # chunks of (bend, key) pairs
+    linear_keys(random_timeline(seed), float(rng.choice([LINEAR_TOLERANCE, 1e-5, 3e-3])))
+
+
+@pytest.mark.parametrize("example", ["multi-info-about-surprise", "with-chaos", "too-scared-to-look"])
+def test_worst_segments_in_one_pass_on_corpus_examples(example, monkeypatch):
+    """The same on real scores: correctives, clamps and the motion templates of examples."""
+    from azeec.pipeline import adaptive
+    fast = adaptive._worst_segments
+    path = ROOT / "examples" / f"{example}.azee"
+    timeline = compile_source(path.read_text(), str(path), export=False, keys=False).timeline
+    passed = []
+
+    def compared(bent, a, b, rows, inner, owner, tolerance):
+        got = fast(bent, a, b, rows, inner, owner, tolerance)
+        want = per_curve_worst(bent, a, b, rows, inner, owner, tolerance)
+        over = want > tolerance
+        assert np.array_equal(got[over], want[over]) and np.all(got[~over] <= tolerance)
+        passed.append(int(over.sum()))
+        return got
+    monkeypatch.setattr(adaptive, "_worst_segments", compared)
+    linear_keys(timeline)
+    assert sum(passed)

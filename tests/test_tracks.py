@@ -118,5 +118,5 @@ def test_the_weights_accessor_is_what_dense_rows_give(seed):
     if "sparse" in fields:
         assert fields["sparse"]["count"] == expected["sparse"]["count"]
     assert views == expected_views
-    for index, at, sums in driven(binding, keys):          # what overflow warnings read
+    for index, at, (sums,) in driven(binding, keys):       # what overflow warnings read
         assert np.all(np.diff(at) > 0) and len(at) == len(sums)

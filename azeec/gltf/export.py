@@ -87,11 +87,12 @@ def with_eye_looks(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding]
     return out
 
 
-def driven(binding: Binding, keyframes: Keyframes, part: str = "values", keys: range | None = None,
-           ) -> list[tuple[int, np.ndarray, np.ndarray]]:
-    """(target index, key indices, float64 sums) per driven target of the node, in target
-    order: each target's columns added up, in the binding's order, over the keys where one
-    of its morphs' tracks is (every other key sums to 0); only those in `keys`, if given."""
+def driven(binding: Binding, keyframes: Keyframes, parts: tuple[str, ...] = ("values",), keys: range | None = None,
+           ) -> list[tuple[int, np.ndarray, tuple[np.ndarray, ...]]]:
+    """(target index, key indices, float64 sums of each part) per driven target of the node,
+    in target order: each target's columns added up, in the binding's order, over the keys
+    where one of its morphs' tracks is (every other key sums to 0); only those in `keys`, if
+    given. The parts share the tracks' key indices: found once for them all."""
     by_target: dict[int, list[tuple[int, float]]] = {}
     for row, index, gain in binding.columns:
         by_target.setdefault(int(index), []).append((row, gain))
@@ -99,16 +100,23 @@ def driven(binding: Binding, keyframes: Keyframes, part: str = "values", keys: r
     for index in sorted(by_target):
         columns = by_target[index]
         tracks = []
-        for row, _ in columns:
+        for row, gain in columns:
             track = keyframes.tracks[row]
             lo, hi = (0, len(track.at)) if keys is None else np.searchsorted(track.at, (keys.start, keys.stop))
-            tracks.append((track.at[lo:hi], track.part(part)[lo:hi]))
-        at = tracks[0][0] if len(tracks) == 1 else np.unique(np.concatenate([a for a, _ in tracks]))
-        sums = np.zeros(len(at), dtype=np.float64)
-        for (_, gain), (mine, which) in zip(columns, tracks):
-            where = slice(None) if len(tracks) == 1 else np.searchsorted(at, mine)
-            sums[where] += which if gain == 1.0 else gain * which
-        found.append((index, at, sums))
+            tracks.append((track, slice(lo, hi), gain))
+        if len(tracks) == 1:
+            at, where = tracks[0][0].at[tracks[0][1]], [slice(None)]
+        else:
+            at = np.unique(np.concatenate([track.at[mine] for track, mine, _ in tracks]))
+            where = [np.searchsorted(at, track.at[mine]) for track, mine, _ in tracks]
+        sums = []
+        for part in parts:
+            total = np.zeros(len(at), dtype=np.float64)
+            for (track, mine, gain), into in zip(tracks, where):
+                which = track.part(part)[mine]
+                total[into] += which if gain == 1.0 else gain * which
+            sums.append(total)
+        found.append((index, at, tuple(sums)))
     return found
 
 
@@ -122,7 +130,7 @@ def overflow_warnings(avatar: Avatar, keyframes: Keyframes, bindings: list[Bindi
             bound[index] = bound.get(index, 0.0) + abs(gain) * peaks[row]
         if all(total <= 1.0 + 1e-6 for total in bound.values()):
             continue        # no target can pass 1: the sum of its drivers' peaks does not
-        for index, at, sums in driven(b, keyframes):
+        for index, at, (sums,) in driven(b, keyframes):
             peak = int(np.argmax(sums)) if len(sums) else 0
             if len(sums) and sums[peak] > 1.0 + 1e-6:
                 morphs = sorted({keyframes.morphs[j] for j, i, _ in b.columns if i == index})
@@ -260,9 +268,10 @@ def _weights(binding: Binding, keyframes: Keyframes, chunk: int = KEY_CHUNK) -> 
     for first in range(0, keyframes.count, chunk):
         keys = range(first, min(first + chunk, keyframes.count))
         found = []
-        for p, part in enumerate(keyframes.parts):
-            for index, at, sums in driven(binding, keyframes, part, keys):
-                stored = sums.astype(np.float32)
+        targets = driven(binding, keyframes, keyframes.parts, keys)
+        for p in range(parts):
+            for index, at, sums in targets:
+                stored = sums[p].astype(np.float32)
                 mine = (stored != 0) | np.signbit(stored)        # a -0.0 (float32 underflow) is written as is
                 found.append((p * width + index, at[mine], stored[mine]))
         total = sum(len(at) for _, at, _ in found)

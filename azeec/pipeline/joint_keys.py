@@ -122,19 +122,19 @@ def _strays_past(parts, a: np.ndarray, b: np.ndarray, qa: np.ndarray, qb: np.nda
     e = [x.reshape(probe.shape) for x in parts(probe.reshape(-1))]
     qa, qb = np.ascontiguousarray(qa.T), np.ascontiguousarray(qb.T)
     dot = qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2] + qa[3] * qb[3]
-    flip = np.where(dot < 0, -1.0, 1.0)[:, None]
-    cos = np.minimum(np.abs(dot), 1.0)
-    theta = np.arccos(cos)[:, None]
+    qb = qb * np.where(dot < 0, -1.0, 1.0)               # the shorter arc
+    cos = np.minimum(np.abs(dot), 1.0)[:, None]
+    theta = np.arccos(cos)
     s = sin_cos(theta)[0]
     small = s < 1e-9
-    safe = np.where(small, 1.0, s)
-    w0 = np.where(small, 1.0 - u, sin_cos((1.0 - u) * theta)[0] / safe)
-    w1 = np.where(small, u, sin_cos(u * theta)[0] / safe)
+    sine, cosine = sin_cos(u * theta)
+    w1 = np.where(small, u, sine / np.where(small, 1.0, s))
+    w0 = np.where(small, 1.0 - u, cosine - cos * w1)    # sin((1 - u) theta) / sin theta
     da = qa[0][:, None] * e[0] + qa[1][:, None] * e[1] + qa[2][:, None] * e[2] + qa[3][:, None] * e[3]
-    db = flip * (qb[0][:, None] * e[0] + qb[1][:, None] * e[1] + qb[2][:, None] * e[2] + qb[3][:, None] * e[3])
+    db = qb[0][:, None] * e[0] + qb[1][:, None] * e[1] + qb[2][:, None] * e[2] + qb[3][:, None] * e[3]
     slerp = np.abs(w0 * da + w1 * db).min(axis=1)
     na, nb = (np.sum(q * q, axis=0)[:, None] for q in (qa, qb))
-    norm = np.sqrt((1.0 - u) ** 2 * na + u * u * nb + 2.0 * u * (1.0 - u) * cos[:, None])
+    norm = np.sqrt((1.0 - u) ** 2 * na + u * u * nb + 2.0 * u * (1.0 - u) * cos)
     nlerp = np.abs(((1.0 - u) * da + u * db) / norm).min(axis=1)
     closest = np.minimum(slerp, nlerp)                 # the smallest cosine: the largest angle
     limit = np.cos(np.radians(tolerance) / 2)

@@ -26,7 +26,7 @@ from azeec.pipeline.bends import cubic_between, kinks
 from azeec.pipeline.curves import MorphCurve
 from azeec.pipeline.ramps import hermite, sorted_unique
 from azeec.pipeline.schedule import Timeline
-from azeec.pipeline.tracks import Keyframes, changing_keys, kept, track
+from azeec.pipeline.tracks import Keyframes, at_rest, changing_keys, kept, track
 
 __all__ = ["LINEAR_TOLERANCE", "KeyOptions", "Keyframes", "place_keys", "linear_keys", "cubic_keys", "sampled_keys"]
 
@@ -72,19 +72,20 @@ class CurveKeys:
             own = np.zeros(len(t), dtype=np.int64)
             own[where] = 1
             i = np.maximum(np.cumsum(own) - 1, 0)
-        value = self.values[i].copy()
+        value = self.values[i]
         slope = np.where(T[i] == t, self.out_tangents[i], 0.0)
-        inside = (t > T[i]) & (i < len(T) - 1)
+        # inside a segment that moves (elsewhere the key's value holds, its slope 0)
+        moves = np.zeros(len(T), dtype=bool)
+        moves[:-1] = ~((self.values[:-1] == self.values[1:]) & (self.out_tangents[:-1] == 0)
+                       & (self.in_tangents[1:] == 0))
+        inside = np.flatnonzero((t > T[i]) & moves[i])
         j = i[inside]
         t0, t1 = T[j], T[j + 1]
         v0, v1, m0, m1 = self.values[j], self.values[j + 1], self.out_tangents[j], self.in_tangents[j + 1]
-        flat = (v0 == v1) & (m0 == 0) & (m1 == 0)
         h = t1 - t0
         u = (t[inside] - t0) / h
-        v = hermite(t[inside], t0, t1, v0, v1, m0, m1)
-        dv = ((6 * u * u - 6 * u) * (v0 - v1) / h + (3 * u * u - 4 * u + 1) * m0 + (3 * u * u - 2 * u) * m1)
-        value[inside] = np.where(flat, v0, v)
-        slope[inside] = np.where(flat, 0.0, dv)
+        value[inside] = hermite(t[inside], t0, t1, v0, v1, m0, m1)
+        slope[inside] = ((6 * u * u - 6 * u) * (v0 - v1) / h + (3 * u * u - 4 * u + 1) * m0 + (3 * u * u - 2 * u) * m1)
         value[t < T[0]] = self.before
         return value, slope
 
@@ -162,8 +163,8 @@ def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
             tracks.append(track(np.zeros(0, dtype=np.int64), np.zeros(0)))
             continue
         # from its first key to its last; before and after, the curve rests (tangents 0)
-        lo = 0 if _off_rest(keys.before) else int(np.searchsorted(t, keys.times[0]))
-        hi = len(t) if _off_rest(keys.values[-1]) else int(np.searchsorted(t, keys.times[-1], "right"))
+        lo = 0 if not at_rest(keys.before) else int(np.searchsorted(t, keys.times[0]))
+        hi = len(t) if not at_rest(keys.values[-1]) else int(np.searchsorted(t, keys.times[-1], "right"))
         part = t[lo:hi]
         mine = np.searchsorted(part, keys.times)
         values, outs = keys.at(part, mine)
@@ -172,11 +173,6 @@ def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE) -> Keyframes:
         tracks.append(track(np.arange(lo, hi), values, ins, outs))
     keep = changing_keys(tracks, len(t), tangents=True)
     return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32), kept(tracks, keep))
-
-
-def _off_rest(value: float) -> bool:
-    """Not +0.0, the value every key off a track stands for: such keys are written."""
-    return not (value == 0 and not np.signbit(value))
 
 
 def sampled_keys(timeline: Timeline, fps: float) -> Keyframes:

@@ -30,14 +30,19 @@ class Track:
         return found if found is not None else np.zeros(len(self.at), dtype=self.values.dtype)
 
 
+def at_rest(values):
+    """Where values are +0.0, what every key missing from a track stands for (a -0.0 is not:
+    a dense row would keep it)."""
+    return (values == 0) & ~np.signbit(values)
+
+
 def track(at: np.ndarray, values: np.ndarray, ins: np.ndarray | None = None,
           outs: np.ndarray | None = None) -> Track:
-    """A track of the keys at `at`, without those where every part is +0.0 (the rest every
-    missing key stands for; a -0.0 is kept, as a dense row would keep it)."""
-    rest = (values == 0) & ~np.signbit(values)
+    """A track of the keys at `at`, without those where every part is at rest (+0.0)."""
+    rest = at_rest(values)
     for tangent in (ins, outs):
         if tangent is not None:
-            rest &= (tangent == 0) & ~np.signbit(tangent)
+            rest &= at_rest(tangent)
     keep = np.flatnonzero(~rest)
     return Track(np.asarray(at)[keep].astype(INDEX), values[keep],
                  *(None if x is None else x[keep] for x in (ins, outs)))
@@ -72,20 +77,23 @@ class Keyframes:
         """The arrays of a key in the file's order: the value, or in-tangent, value, out-tangent."""
         return PARTS[self.interpolation]
 
+    @property
+    def dtype(self) -> type:
+        """What a track holds: float32 LINEAR values as written, float64 CUBICSPLINE parts."""
+        return np.float32 if self.interpolation == "LINEAR" else np.float64
+
     def row(self, j: int, part: str = "values") -> np.ndarray:
         """Morph j's `part` at every key, dense."""
         keys = self.tracks[j]
-        dtype = np.float32 if self.interpolation == "LINEAR" else np.float64
-        out = np.zeros(self.count, dtype=dtype)
+        out = np.zeros(self.count, dtype=self.dtype)
         if part in self.parts:
             out[keys.at] = keys.part(part)
         return out
 
     def dense(self, part: str = "values") -> np.ndarray:
         """(morphs, keys): small animations only (tests, tools); the pipeline reads tracks."""
-        dtype = np.float32 if self.interpolation == "LINEAR" else np.float64
         return np.stack([self.row(j, part) for j in range(len(self.morphs))]) if self.morphs else \
-            np.zeros((0, self.count), dtype=dtype)
+            np.zeros((0, self.count), dtype=self.dtype)
 
     @property
     def values(self) -> np.ndarray:
