@@ -281,10 +281,11 @@ def _weights(binding: Binding, keyframes: Keyframes, chunk: int = KEY_CHUNK) -> 
         per_key = np.bincount(np.concatenate([at for _, at, _ in found]) - first, minlength=len(keys))
         filled = np.concatenate(([0], np.cumsum(per_key)[:-1]))       # the next free slot of each key
         for offset, at, stored in found:
-            slot = filled[at - first]
+            key = at - first
+            slot = filled[key]
             flat[slot] = at.astype(np.int64) * (parts * width) + offset
             values[slot] = stored
-            filled[at - first] += 1
+            filled[key] = slot + 1              # a target's keys are distinct
         out.append((flat, values))
     return out
 

@@ -205,14 +205,26 @@ def _worst_segments(bent: _Bent, a, b, rows, inner, owner, tolerance: float) -> 
     entry, mine = entry[keep], mine[keep]
     span = bounds[mine + 1] - bounds[mine] + 1          # each bend's keys: its interval's
     cut = np.searchsorted(np.cumsum(span), np.arange(_PAIRS, int(span.sum()) + _PAIRS, _PAIRS), "left") + 1
+    close, held = [], 0
+
+    def closer():       # the pairs held, looked at closer a chunk at a time too
+        low, high, k, seg = (np.concatenate(part) for part in zip(*close))
+        np.maximum.at(worst, keys.owner[seg], _errors(bent, keys, low, high, k, seg))
     for lo, hi in zip(np.concatenate(([0], cut[:-1])), cut):
-        _worst_of(bent, keys, entry[lo:hi], starts[bounds[mine[lo:hi]]], bounds[mine[lo:hi]], span[lo:hi], worst)
+        close.append(_close_pairs(bent, keys, entry[lo:hi], starts[bounds[mine[lo:hi]]], bounds[mine[lo:hi]], span[lo:hi]))
+        held += len(close[-1][0])
+        if held >= _PAIRS:
+            closer()
+            close, held = [], 0
+    if held:
+        closer()
     return worst
 
 
-def _worst_of(bent: _Bent, keys: _Segments, entry, key0, seg0, span, worst) -> None:
-    """_worst_segments' segments of the bends `entry`, whose intervals' keys start at key0
-    and segments at seg0 (`span` keys each): their errors raise `worst` (by interval)."""
+def _close_pairs(bent: _Bent, keys: _Segments, entry, key0, seg0, span):
+    """Of the segments of the bends `entry`, whose intervals' keys start at key0 and segments at
+    seg0 (`span` keys each), those the bound leaves near the tolerance: f'' at their ends (low,
+    high), the bend and the segment."""
     offset = np.cumsum(span) - span
     key = np.repeat(key0 - offset, span) + np.arange(int(span.sum()))
     bend = np.repeat(entry, span)
@@ -232,9 +244,11 @@ def _worst_of(bent: _Bent, keys: _Segments, entry, key0, seg0, span, worst) -> N
     reach[m == 0] = 0.0
     reach[m > 2] = np.inf
     close = np.flatnonzero(np.maximum(far, -near) + reach + bent.spread[k] > keys.limit[seg])
-    if not len(close):
-        return
-    low, high, k, seg = low[close], high[close], k[close], seg[close]
+    return low[close], high[close], k[close], seg[close]
+
+
+def _errors(bent: _Bent, keys: _Segments, low, high, k, seg) -> np.ndarray:
+    """The error of each (bend k, segment seg) pair, f'' at its ends low and high."""
     error = cubic_peak(low, high)
     off = np.zeros(len(seg))
     n = keys.inside[seg]
@@ -243,6 +257,5 @@ def _worst_of(bent: _Bent, keys: _Segments, entry, key0, seg0, span, worst) -> N
         j = keys.first[seg][many] + np.arange(len(many)) - np.repeat(np.cumsum(n) - n, n)
         x, y = keys.x0[seg][many], keys.x1[seg][many]
         line = low[many] + (j - x) / (y - x) * (high - low)[many]
-        np.maximum.at(off, many, np.abs(f2[k[many] * (CELLS + 1) + j] - line))
-    error = keys.length[seg] ** 2 * (error + (off + bent.spread[k]) / 8) + 2 * _ROUNDING
-    np.maximum.at(worst, keys.owner[seg], error)
+        np.maximum.at(off, many, np.abs(bent.f2.reshape(-1)[k[many] * (CELLS + 1) + j] - line))
+    return keys.length[seg] ** 2 * (error + (off + bent.spread[k]) / 8) + 2 * _ROUNDING

@@ -99,12 +99,11 @@ def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
     edges = sorted_unique(np.concatenate([knots, kinks(curve, knots)]).astype(np.float32).astype(np.float64))
     keys = [edges]
     a, b = edges[:-1], edges[1:]
+    (va, sa), (vb, sb) = curve.eval(a, 1.0), curve.eval(b, -1.0)
     starts, ends = [], []          # (times, values, slopes) seen from the right and from the left
     for depth in range(MAX_DEPTH + 1):
         if not len(a):
             break
-        va, sa = curve.eval(a, 1.0)
-        vb, sb = curve.eval(b, -1.0)
         starts.append((a, va, sa))
         ends.append((b, vb, sb))
         bad = np.zeros(len(a), dtype=bool)
@@ -119,9 +118,11 @@ def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
             break
         mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
         keys.append(mid)
-        a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
-        order = np.argsort(a, kind="stable")
-        a, b = a[order], b[order]
+        # the halves' ends: those of the segments halved, and the midpoints, seen from both sides
+        (vm, sm), (wm, tm) = curve.eval(mid, 1.0), curve.eval(mid, -1.0)
+        order = np.argsort(np.concatenate([a[bad], mid]), kind="stable")
+        a, va, sa = (np.concatenate([x[bad], y])[order] for x, y in ((a, mid), (va, vm), (sa, sm)))
+        b, vb, sb = (np.concatenate([y, x[bad]])[order] for x, y in ((b, mid), (vb, wm), (sb, tm)))
     times = sorted_unique(np.concatenate(keys))
     right = _on_times(times, starts, curve, 1.0)
     left = _on_times(times, ends, curve, -1.0)
