@@ -128,7 +128,7 @@ def _spread(mass, total, count, a, b, rows, carry: float = 0.0):
 
 class _Bent:
     """A window's bends in one set of arrays: every curve's (interval, f'') rows side by side,
-    in interval order, and the steps of f'' from each grid point to the next."""
+    in interval order, the steps of f'' from each grid point to the next and the largest."""
 
     def __init__(self, bends, intervals: int):
         rows = np.concatenate([bend.rows for bend in bends]) if bends else np.zeros(0, dtype=np.int64)
@@ -137,6 +137,7 @@ class _Bent:
         self.f2 = (np.concatenate([bend.f2 for bend in bends]) if bends else np.zeros((0, CELLS + 1)))[order]
         self.step = np.zeros_like(self.f2)
         self.step[:, :-1] = self.f2[:, 1:] - self.f2[:, :-1]
+        self.steepest = np.abs(self.step).max(axis=1, initial=0.0)
         self.spread = (np.concatenate([bend.spread for bend in bends]) if bends else np.zeros(0))[order]
         self.peak = (np.concatenate([bend.peak for bend in bends]) if bends else np.zeros(0))[order]
         self.first = np.searchsorted(self.rows, np.arange(intervals + 1))      # interval i's: first[i]:first[i + 1]
@@ -153,7 +154,7 @@ class _Segments:
     length: np.ndarray      # seconds
     first: np.ndarray       # the first grid point strictly inside, and how many are
     inside: np.ndarray
-    limit: np.ndarray       # a segment whose (|f''| + D + spread) bound is at most this is within 0.99 tolerance
+    limit: np.ndarray       # a segment whose |f''| + D + spread is at most this is within 0.99 tolerance
 
 
 _PAIRS = 1 << 15        # (bend, key) pairs checked at once: the work arrays stay in cache
@@ -171,9 +172,10 @@ def _worst_segments(bent: _Bent, a, b, rows, inner, owner, tolerance: float) -> 
     With f'' the line between its values at the segment's ends, e is a cubic whose largest
     value has a closed form; grid points inside the segment, off that line by up to D, add
     at most h^2 D / 8, and so does the spread of f'' around the grid's lines. The cubic is at
-    most h^2 max |f''| / 8 and D at most the grid points' reach past the line's ends: that
-    bound, or the cruder one of the longest segment and the interval's largest |f''|, is
-    all four in five segments of a curve need."""
+    most h^2 max |f''| / 8 at its ends, and D at most a step of f'' between grid points for
+    each grid point inside (the line's ends are on the grid's lines): that bound, or the
+    cruder one of the longest segment and the interval's largest |f''|, is all three in four
+    segments of a curve need."""
     # each interval's keys in time order, as float32: its start, its inner keys, its end
     n = 2 + np.bincount(owner, minlength=len(rows))
     which = np.repeat(np.arange(len(rows)), n)
@@ -234,16 +236,8 @@ def _close_pairs(bent: _Bent, keys: _Segments, entry, key0, seg0, span):
     pair = np.arange(len(key) - len(span)) + np.repeat(np.arange(len(span)), span - 1)   # (bend, segment) by its first key
     low, high, k = at[pair], at[pair + 1], bend[pair]
     seg = np.repeat(seg0 - offset, span - 1) + pair
-    # the bound: the grid points inside past [min, max] of the line's ends (segments with
-    # more than two inside, a few in a hundred, are looked at closer all the same)
-    near, far = np.minimum(low, high), np.maximum(low, high)
-    m = keys.inside[seg]
-    one = k * (CELLS + 1) + keys.first[seg]           # in the row: first <= 16
-    g0, g1 = f2[one], f2[one + (m > 1)]
-    reach = np.maximum(np.maximum(g0, g1) - near, far - np.minimum(g0, g1))
-    reach[m == 0] = 0.0
-    reach[m > 2] = np.inf
-    close = np.flatnonzero(np.maximum(far, -near) + reach + bent.spread[k] > keys.limit[seg])
+    size = np.maximum(np.maximum(low, high), -np.minimum(low, high))
+    close = np.flatnonzero(size + keys.inside[seg] * bent.steepest[k] + bent.spread[k] > keys.limit[seg])
     return low[close], high[close], k[close], seg[close]
 
 

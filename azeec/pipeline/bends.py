@@ -194,7 +194,7 @@ def bending(curves, a: np.ndarray, b: np.ndarray):
     bends = []
     u = np.linspace(0.0, 1.0, CELLS + 1)
     for curve in curves:
-        rows = np.flatnonzero(curve.support(0.5 * (a + b)))
+        rows = curve.support_at(0.5 * (a + b))
         rows = rows[_moves_near(curve, a[rows], b[rows])]
         grid = a[rows, None] + (b - a)[rows, None] * u
         v = curve.value(grid.reshape(-1)).reshape(grid.shape)

@@ -64,7 +64,10 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
         over[close] = strays(a[close], b[close], qa[close], qb[close]) > tolerance
         return over
 
-    qa, qb = rotation(a)[0], rotation(b)[0]     # the ends' rotations, carried to the halves
+    # every key's rotation and angles, made once: the knots' now, each midpoint's as it is added
+    q, v = rotation(times)
+    found = [(times, q, v)]
+    qa, qb = q[:-1][check], q[1:][check]        # the ends' rotations, carried to the halves
     for _ in range(MAX_DEPTH):
         if not len(a):
             break
@@ -77,13 +80,19 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
         if not bad.any():
             break
         mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
-        qm = rotation(mid)[0]
-        times = sorted_unique(np.concatenate([times, mid]))
+        qm, vm = rotation(mid)
+        found.append((mid, qm, vm))
         a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
         qa, qb = np.concatenate([qa[bad], qm]), np.concatenate([qm, qb[bad]])
         order = np.argsort(a, kind="stable")        # in time order, so are the probes
         a, b, qa, qb = a[order], b[order], qa[order], qb[order]
-    q, v = rotation(times)
+    times = np.concatenate([t for t, _, _ in found])
+    order = np.argsort(times, kind="stable")
+    distinct = np.concatenate(([True], times[order][1:] != times[order][:-1]))    # a midpoint on a key: once
+    order = order[distinct]
+    times = times[order]
+    q = np.concatenate([q for _, q, _ in found])[order]
+    v = {axis: np.concatenate([v[axis] for _, _, v in found])[order] for axis in AXES}
     keep = changing(q.T)
     return RotationKeys(bone, times[keep], q[keep], {k: x[keep] for k, x in v.items()})
 
