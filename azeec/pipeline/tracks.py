@@ -48,17 +48,45 @@ def track(at: np.ndarray, values: np.ndarray, ins: np.ndarray | None = None,
                  *(None if x is None else x[keep] for x in (ins, outs)))
 
 
+def tracks_of(curves, make, release: bool = False) -> list[Track]:
+    """make(curve) for each curve, in order. release=True (a lean compile): each curve lets go
+    of its indexes (curves.release) once no later curve asks for it (a corrective asks for its
+    AUs), so the tracks grow as the curves' indexes go: at 100,000 applications these were
+    ~100 MB at the peak."""
+    curves = list(curves)
+    last = {}
+    for i, curve in enumerate(curves):
+        for c in (curve, *getattr(curve, "factors", ())):
+            last[id(c)] = i
+    done: dict[int, list] = {}
+    for c in {id(c): c for curve in curves for c in (curve, *getattr(curve, "factors", ()))}.values():
+        done.setdefault(last[id(c)], []).append(c)
+    out = []
+    for i, curve in enumerate(curves):
+        out.append(make(curve))
+        for c in done.get(i, ()) if release else ():
+            c.release()
+    return out
+
+
 CHUNK = 1 << 16     # times a curve is evaluated at in one go: its temporaries stay in cache
 
 
 def linear_track(curve, t: np.ndarray) -> Track:
     """A curve's LINEAR track on the sorted times t: its float32 values where it is under way
-    (support_at), evaluated a chunk at a time."""
-    at = curve.support_at(t)
-    values = np.empty(len(at), dtype=np.float32)
+    (support_at), evaluated and kept a chunk at a time (`track` of the whole, without its
+    temporaries: at 100,000 applications they were 130 MB for one curve)."""
+    at = curve.support_at(t).astype(INDEX)
+    pieces = []
     for k in range(0, len(at), CHUNK):
-        values[k:k + CHUNK] = curve.value(t[at[k:k + CHUNK]])
-    return track(at, values)
+        part = at[k:k + CHUNK]
+        values = curve.value(t[part]).astype(np.float32)
+        keep = ~at_rest(values)
+        pieces.append((part[keep], values[keep]))
+    if len(pieces) == 1:
+        return Track(*pieces[0])
+    return Track(np.concatenate([p for p, _ in pieces] or [np.zeros(0, dtype=INDEX)]),
+                 np.concatenate([v for _, v in pieces] or [np.zeros(0, dtype=np.float32)]))
 
 
 @dataclass(eq=False, repr=False)
@@ -151,7 +179,7 @@ def kept(tracks, keep: np.ndarray) -> tuple[Track, ...]:
     """The tracks on the keys `keep` leaves, their indices renumbered. A list of tracks is
     emptied as it goes, so each track is let go once its successor is made (the caller's
     tracks and the kept ones are not all held at once)."""
-    index = (np.cumsum(keep) - 1).astype(INDEX)
+    index = np.cumsum(keep, dtype=INDEX) - 1
     out = []
     pending = tracks if isinstance(tracks, list) else list(tracks)
     pending.reverse()
