@@ -100,7 +100,7 @@ def _f32_times(t: np.ndarray) -> np.ndarray:
     return sorted_unique(np.asarray(t, dtype=float).astype(np.float32).astype(np.float64))
 
 
-def _spread(mass, total, count, a, b, rows, carry: float = 0.0):
+def _spread(mass, total, count, a, b, rows, carry: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """The inner keys of the intervals `rows`: count - 1 of them, at equal steps of the
     interval's cumulative mass, which grows linearly across each cell; and where the running
     sum of mass over the rows, which starts at `carry`, ends. Returns the rows that have
