@@ -155,6 +155,13 @@ def test_quaternion_parts_and_sin_cos_follow_numpy():
         assert np.max(np.abs(sine - np.sin(wide))) < 1e-15 and np.max(np.abs(cosine - np.cos(wide))) < 1e-15
 
 
+def test_the_middle_probe_looked_at_first_is_one_of_strays():
+    """An interval over the tolerance at the middle probe (rotation keys, cubic keys) is over
+    for all the probes only if that probe is one of them, at the very same time."""
+    from azeec.pipeline.keys import MIDDLE, PROBES
+    assert len(MIDDLE) == 1 and MIDDLE[0] in PROBES
+
+
 @pytest.mark.parametrize("seed", range(40))
 def test_rotation_keys_from_cosines_are_those_of_strays(seed, monkeypatch):
     """rotation_keys decides most intervals from the cosines of the probes' angles and leaves

@@ -9,7 +9,7 @@ import numpy as np
 
 from azeec.pipeline.curves import MorphCurve
 from azeec.pipeline.joints import AXES, angle_between, load_joints, quaternion_parts, quaternions, sin_cos
-from azeec.pipeline.keys import MAX_DEPTH, PROBES, ROTATION_TOLERANCE, KeyOptions, changing
+from azeec.pipeline.keys import MAX_DEPTH, MIDDLE, PROBES, ROTATION_TOLERANCE, KeyOptions, changing
 from azeec.pipeline.ramps import sorted_unique
 from azeec.pipeline.schedule import Timeline
 
@@ -59,8 +59,10 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
         return worst
 
     def off(a, b, qa, qb):          # strays(a, b, qa, qb) > tolerance: the clear cases by cosines, the rest by strays
-        over, unsure = _strays_past(parts, a, b, qa, qb, tolerance)
-        close = np.flatnonzero(unsure)
+        over = _strays_past(parts, a, b, qa, qb, tolerance, MIDDLE)[0]     # most often plain at the middle
+        rest = np.flatnonzero(~over)
+        over[rest], unsure = _strays_past(parts, a[rest], b[rest], qa[rest], qb[rest], tolerance)
+        close = rest[unsure]
         over[close] = strays(a[close], b[close], qa[close], qb[close]) > tolerance
         return over
 
@@ -119,14 +121,16 @@ def _changing(channels, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return changing
 
 
-def _strays_past(parts, a: np.ndarray, b: np.ndarray, qa: np.ndarray, qb: np.ndarray, tolerance: float):
-    """Where strays(a, b, qa, qb) > tolerance is plain from the cosines of the angles (no
-    arccos, no (n, probes, 4) arrays): (over, unsure) per interval. A probe's angle passes
-    `tolerance` where its cosine falls below cos(tolerance / 2); both ways of computing that
-    cosine are within ~1e-15 of it, so one clear of the threshold by DOT_MARGIN decides as
-    strays would. Unsure: some probe within the margin, or ends nearly half a turn apart
-    (where the sign that picks the shorter arc is rounding's)."""
-    u = PROBES[None, :]
+def _strays_past(parts, a: np.ndarray, b: np.ndarray, qa: np.ndarray, qb: np.ndarray, tolerance: float,
+                 probes: np.ndarray = PROBES):
+    """Where strays(a, b, qa, qb) > tolerance is plain from the cosines of the angles at
+    `probes` (some of strays' own) (no arccos, no (n, probes, 4) arrays): (over, unsure) per
+    interval. A probe's angle passes `tolerance` where its cosine falls below cos(tolerance
+    / 2); both ways of computing that cosine are within ~1e-15 of it, so one clear of the
+    threshold by DOT_MARGIN decides as strays would. Unsure: some probe within the margin,
+    or ends nearly half a turn apart (where the sign that picks the shorter arc is
+    rounding's)."""
+    u = probes[None, :]
     probe = a[:, None] + (b - a)[:, None] * u
     e = [x.reshape(probe.shape) for x in parts(probe.reshape(-1))]
     qa, qb = np.ascontiguousarray(qa.T), np.ascontiguousarray(qb.T)

@@ -34,6 +34,7 @@ TOLERANCE = 1e-4            # CUBICSPLINE: how far a Hermite segment may stray f
 ROTATION_TOLERANCE = 0.2    # degrees: a joint's LINEAR keys follow its channels this closely
 MAX_DEPTH = 12
 PROBES = np.linspace(0.0, 1.0, 9)[1:-1]
+MIDDLE = PROBES[len(PROBES) // 2:len(PROBES) // 2 + 1]      # looked at first: a segment off there is off
 
 
 @dataclass(eq=False, repr=False)
@@ -108,12 +109,10 @@ def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
         ends.append((b, vb, sb))
         bad = np.zeros(len(a), dtype=bool)
         check = np.flatnonzero(~cubic_between(curve, a, b) & (b - a >= 1e-4))
-        if len(check):
-            ca, cb = a[check, None], b[check, None]
-            probe = ca + (cb - ca) * PROBES[None, :]
-            exact = curve.value(probe.reshape(-1)).reshape(probe.shape)
-            fitted = hermite(probe, ca, cb, va[check, None], vb[check, None], sa[check, None], sb[check, None])
-            bad[check] = np.max(np.abs(fitted - exact), axis=1) > tolerance
+        # the middle probe first: a segment off there is off, whatever the others say
+        bad[check] = _misses(curve, check, a, b, va, vb, sa, sb, MIDDLE) > tolerance
+        rest = check[~bad[check]]
+        bad[rest] = _misses(curve, rest, a, b, va, vb, sa, sb, PROBES) > tolerance
         if depth == MAX_DEPTH or not bad.any():
             break
         mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
@@ -128,6 +127,16 @@ def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
     left = _on_times(times, ends, curve, -1.0)
     ins, outs = (np.where(np.abs(m) < 1e-12, 0.0, m) for m in (left[1], right[1]))   # rounding, not motion
     return CurveKeys(times, right[0], ins, outs, float(left[0][0]) if len(times) else 0.0)
+
+
+def _misses(curve, rows, a, b, va, vb, sa, sb, probes: np.ndarray) -> np.ndarray:
+    """How far the Hermite segments `rows` (from a to b, values va and vb, slopes sa and sb)
+    miss the curve at most, at the probes (fractions of each segment)."""
+    ca, cb = a[rows, None], b[rows, None]
+    probe = ca + (cb - ca) * probes[None, :]
+    exact = curve.value(probe.reshape(-1)).reshape(probe.shape)
+    fitted = hermite(probe, ca, cb, va[rows, None], vb[rows, None], sa[rows, None], sb[rows, None])
+    return np.max(np.abs(fitted - exact), axis=1, initial=0.0)
 
 
 def _on_times(times: np.ndarray, seen, curve: MorphCurve, side: float):
