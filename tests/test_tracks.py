@@ -123,7 +123,7 @@ def test_the_weights_accessor_is_what_dense_rows_give(seed):
     views.clear()      # made as the file is written (a long animation): the same fields and bytes
     assert _deferred_output_fields(binding, keys, count * len(keys.parts) * width, add_view, "a weight") == fields
     assert views == eager
-    for index, at, sums in driven(binding, keys):          # what overflow warnings read
+    for index, at, (sums,) in driven(binding, keys):       # what overflow warnings read
         assert np.all(np.diff(at) > 0) and len(at) == len(sums)
 
 

@@ -26,7 +26,7 @@ from azeec.pipeline.bends import cubic_between, kinks
 from azeec.pipeline.curves import MorphCurve
 from azeec.pipeline.ramps import hermite, sorted_unique
 from azeec.pipeline.schedule import Timeline
-from azeec.pipeline.tracks import Keyframes, changing_keys, kept, track, tracks_of
+from azeec.pipeline.tracks import Keyframes, at_rest, changing_keys, kept, track, tracks_of
 
 __all__ = ["LINEAR_TOLERANCE", "KeyOptions", "Keyframes", "place_keys", "linear_keys", "cubic_keys", "sampled_keys"]
 
@@ -34,6 +34,7 @@ TOLERANCE = 1e-4            # CUBICSPLINE: how far a Hermite segment may stray f
 ROTATION_TOLERANCE = 0.2    # degrees: a joint's LINEAR keys follow its channels this closely
 MAX_DEPTH = 12
 PROBES = np.linspace(0.0, 1.0, 9)[1:-1]
+MIDDLE = PROBES[len(PROBES) // 2:len(PROBES) // 2 + 1]      # looked at first: a segment off there is off
 
 
 @dataclass(eq=False, repr=False)
@@ -72,19 +73,20 @@ class CurveKeys:
             own = np.zeros(len(t), dtype=np.int64)
             own[where] = 1
             i = np.maximum(np.cumsum(own) - 1, 0)
-        value = self.values[i].copy()
+        value = self.values[i]
         slope = np.where(T[i] == t, self.out_tangents[i], 0.0)
-        inside = (t > T[i]) & (i < len(T) - 1)
+        # inside a segment that moves (elsewhere the key's value holds, its slope 0)
+        moves = np.zeros(len(T), dtype=bool)
+        moves[:-1] = ~((self.values[:-1] == self.values[1:]) & (self.out_tangents[:-1] == 0)
+                       & (self.in_tangents[1:] == 0))
+        inside = np.flatnonzero((t > T[i]) & moves[i])
         j = i[inside]
         t0, t1 = T[j], T[j + 1]
         v0, v1, m0, m1 = self.values[j], self.values[j + 1], self.out_tangents[j], self.in_tangents[j + 1]
-        flat = (v0 == v1) & (m0 == 0) & (m1 == 0)
         h = t1 - t0
         u = (t[inside] - t0) / h
-        v = hermite(t[inside], t0, t1, v0, v1, m0, m1)
-        dv = ((6 * u * u - 6 * u) * (v0 - v1) / h + (3 * u * u - 4 * u + 1) * m0 + (3 * u * u - 2 * u) * m1)
-        value[inside] = np.where(flat, v0, v)
-        slope[inside] = np.where(flat, 0.0, dv)
+        value[inside] = hermite(t[inside], t0, t1, v0, v1, m0, m1)
+        slope[inside] = ((6 * u * u - 6 * u) * (v0 - v1) / h + (3 * u * u - 4 * u + 1) * m0 + (3 * u * u - 2 * u) * m1)
         value[t < T[0]] = self.before
         return value, slope
 
@@ -98,34 +100,43 @@ def curve_keys(curve: MorphCurve, tolerance: float = TOLERANCE) -> CurveKeys:
     edges = sorted_unique(np.concatenate([knots, kinks(curve, knots)]).astype(np.float32).astype(np.float64))
     keys = [edges]
     a, b = edges[:-1], edges[1:]
+    (va, sa), (vb, sb) = curve.eval(a, 1.0), curve.eval(b, -1.0)
     starts, ends = [], []          # (times, values, slopes) seen from the right and from the left
     for depth in range(MAX_DEPTH + 1):
         if not len(a):
             break
-        va, sa = curve.eval(a, 1.0)
-        vb, sb = curve.eval(b, -1.0)
         starts.append((a, va, sa))
         ends.append((b, vb, sb))
         bad = np.zeros(len(a), dtype=bool)
         check = np.flatnonzero(~cubic_between(curve, a, b) & (b - a >= 1e-4))
-        if len(check):
-            ca, cb = a[check, None], b[check, None]
-            probe = ca + (cb - ca) * PROBES[None, :]
-            exact = curve.value(probe.reshape(-1)).reshape(probe.shape)
-            fitted = hermite(probe, ca, cb, va[check, None], vb[check, None], sa[check, None], sb[check, None])
-            bad[check] = np.max(np.abs(fitted - exact), axis=1) > tolerance
+        # the middle probe first: a segment off there is off, whatever the others say
+        bad[check] = _misses(curve, check, a, b, va, vb, sa, sb, MIDDLE) > tolerance
+        rest = check[~bad[check]]
+        bad[rest] = _misses(curve, rest, a, b, va, vb, sa, sb, PROBES) > tolerance
         if depth == MAX_DEPTH or not bad.any():
             break
         mid = (0.5 * (a[bad] + b[bad])).astype(np.float32).astype(np.float64)
         keys.append(mid)
-        a, b = np.concatenate([a[bad], mid]), np.concatenate([mid, b[bad]])
-        order = np.argsort(a, kind="stable")
-        a, b = a[order], b[order]
+        # the halves' ends: those of the segments halved, and the midpoints, seen from both sides
+        (vm, sm), (wm, tm) = curve.eval(mid, 1.0), curve.eval(mid, -1.0)
+        order = np.argsort(np.concatenate([a[bad], mid]), kind="stable")
+        a, va, sa = (np.concatenate([x[bad], y])[order] for x, y in ((a, mid), (va, vm), (sa, sm)))
+        b, vb, sb = (np.concatenate([y, x[bad]])[order] for x, y in ((b, mid), (vb, wm), (sb, tm)))
     times = sorted_unique(np.concatenate(keys))
     right = _on_times(times, starts, curve, 1.0)
     left = _on_times(times, ends, curve, -1.0)
     ins, outs = (np.where(np.abs(m) < 1e-12, 0.0, m) for m in (left[1], right[1]))   # rounding, not motion
     return CurveKeys(times, right[0], ins, outs, float(left[0][0]) if len(times) else 0.0)
+
+
+def _misses(curve, rows, a, b, va, vb, sa, sb, probes: np.ndarray) -> np.ndarray:
+    """How far the Hermite segments `rows` (from a to b, values va and vb, slopes sa and sb)
+    miss the curve at most, at the probes (fractions of each segment)."""
+    ca, cb = a[rows, None], b[rows, None]
+    probe = ca + (cb - ca) * probes[None, :]
+    exact = curve.value(probe.reshape(-1)).reshape(probe.shape)
+    fitted = hermite(probe, ca, cb, va[rows, None], vb[rows, None], sa[rows, None], sb[rows, None])
+    return np.max(np.abs(fitted - exact), axis=1, initial=0.0)
 
 
 def _on_times(times: np.ndarray, seen, curve: MorphCurve, side: float):
@@ -165,8 +176,8 @@ def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE, release: bool =
             tracks.append(track(np.zeros(0, dtype=np.int64), np.zeros(0)))
             continue
         # from its first key to its last; before and after, the curve rests (tangents 0)
-        lo = 0 if _off_rest(keys.before) else int(np.searchsorted(t, keys.times[0]))
-        hi = len(t) if _off_rest(keys.values[-1]) else int(np.searchsorted(t, keys.times[-1], "right"))
+        lo = 0 if not at_rest(keys.before) else int(np.searchsorted(t, keys.times[0]))
+        hi = len(t) if not at_rest(keys.values[-1]) else int(np.searchsorted(t, keys.times[-1], "right"))
         part = t[lo:hi]
         mine = np.searchsorted(part, keys.times)
         values, outs = keys.at(part, mine)
@@ -175,11 +186,6 @@ def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE, release: bool =
         tracks.append(track(np.arange(lo, hi), values, ins, outs))
     keep = changing_keys(tracks, len(t), tangents=True)
     return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32), kept(tracks, keep))
-
-
-def _off_rest(value: float) -> bool:
-    """Not +0.0, the value every key off a track stands for: such keys are written."""
-    return not (value == 0 and not np.signbit(value))
 
 
 def sampled_keys(timeline: Timeline, fps: float, release: bool = False) -> Keyframes:
