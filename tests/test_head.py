@@ -469,3 +469,28 @@ def test_blender_plays_the_scheduled_turns(tmp_path):
                 worst = max(worst, float(angle_between(seen, _to_blender(turn))))
                 compared += 1
     assert compared >= 3 * 9 and worst < 0.5, worst
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_local_rotations_a_chunk_at_a_time_are_the_whole_at_once(seed, monkeypatch):
+    """local_rotations works a chunk of keys at a time (long utterances): the same quaternions,
+    bit for bit, as the product taken over every key at once, sign flips carried across chunks."""
+    import azeec.pipeline.joints as joints
+    from types import SimpleNamespace
+    from azeec.pipeline.joints import AXES, conjugate, quaternions
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 400))
+    angles = {a: rng.normal(0.0, 120.0, n) for a in AXES}       # wide turns: many sign flips
+    rest, parent = (q / np.linalg.norm(q) for q in rng.normal(size=(2, 4)))
+    joint = SimpleNamespace(share=float(rng.uniform(0.2, 1.0)), rest=rest, parent_rest=parent)
+    facing = -1.0 if seed % 2 else 1.0
+    turn = quaternions(*(joint.share * angles[a] for a in AXES))
+    if facing < 0:
+        turn = turn * np.array([-1.0, 1.0, -1.0, 1.0])
+    whole = multiply(multiply(multiply(conjugate(np.broadcast_to(parent, turn.shape)), turn),
+                              np.broadcast_to(parent, turn.shape)), np.broadcast_to(rest, turn.shape))
+    whole = whole / np.linalg.norm(whole, axis=-1, keepdims=True)
+    whole[1:] *= np.cumprod(np.where(np.sum(whole[1:] * whole[:-1], -1) < 0, -1.0, 1.0))[:, None]
+    monkeypatch.setattr(joints, "ROTATION_CHUNK", int(rng.integers(1, 60)))
+    chunked = local_rotations(joint, angles, facing)
+    assert chunked.tobytes() == whole.tobytes()

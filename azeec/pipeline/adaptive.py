@@ -16,7 +16,6 @@ import numpy as np
 
 from azeec.pipeline.bends import CELLS, bending, cubic_peak, kinks
 from azeec.pipeline.curves import ranges
-from azeec.pipeline.ramps import sorted_unique
 from azeec.pipeline.schedule import Timeline
 from azeec.pipeline.tracks import Keyframes, changing_keys, kept, linear_track, tracks_of
 
@@ -96,8 +95,13 @@ def _window_keys(curves, a: np.ndarray, b: np.ndarray, tolerance: float, carry: 
 
 
 def _f32_times(t: np.ndarray) -> np.ndarray:
-    """Sorted distinct times as the file stores them (float32), held in float64."""
-    return sorted_unique(np.asarray(t, dtype=float).astype(np.float32).astype(np.float64))
+    """Sorted distinct times as the file stores them (float32), held in float64: sorted as
+    float32 (the same order), a quarter of the work arrays at 100,000 applications."""
+    t = np.asarray(t, dtype=float).astype(np.float32)
+    t.sort()
+    if len(t) > 1:
+        t = t[np.concatenate(([True], t[1:] != t[:-1]))]
+    return t.astype(np.float64)
 
 
 def _spread(mass, total, count, a, b, rows, carry: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:

@@ -228,14 +228,16 @@ def moving_ramps(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def ranges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """The integers in the union of [lo, hi) (lo increasing), increasing."""
+    """The integers in the union of [lo, hi) (lo increasing), increasing, as int32 (key
+    indices, far below 2^31: half the memory of a long curve's)."""
     keep = hi > lo
     lo, hi = lo[keep], np.maximum.accumulate(hi[keep]) if keep.any() else hi[keep]
     if not len(lo):
-        return np.zeros(0, dtype=np.int64)
+        return np.zeros(0, dtype=np.int32)
     new = np.concatenate(([True], lo[1:] > hi[:-1]))            # a range not joined to those before
     last = np.concatenate((new[1:], [True]))
-    lo, hi = lo[new], hi[last]
+    lo, hi = lo[new].astype(np.int32), hi[last].astype(np.int32)
     n = hi - lo
-    return np.repeat(lo - np.concatenate(([0], np.cumsum(n)[:-1])), n) + np.arange(int(n.sum()))
+    return np.repeat(lo - np.concatenate(([0], np.cumsum(n)[:-1])).astype(np.int32), n) + \
+        np.arange(int(n.sum()), dtype=np.int32)
 

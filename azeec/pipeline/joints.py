@@ -332,19 +332,31 @@ def world_rotation(gltf: dict, node: int | None) -> np.ndarray:
     return q
 
 
+ROTATION_CHUNK = 1 << 16     # keys whose local rotations are made at once
+
+
 def local_rotations(joint: Joint, angles: dict[str, np.ndarray], facing: float = 1.0) -> np.ndarray:
     """A joint's local rotation keys for its share of a bone's angles: the turn, taken in the
     avatar's axes at rest, moved into the joint's frame and applied after its rest rotation
     (parent^-1 * turn * parent * rest), continuous in sign from key to key."""
-    turn = quaternions(*(joint.share * angles[a] for a in AXES))
-    if facing < 0:        # an avatar looking along -z: its left is -x, its up-turn about +x
-        turn = turn * np.array([-1.0, 1.0, -1.0, 1.0])
-    parent = np.broadcast_to(joint.parent_rest, turn.shape)
-    q = multiply(multiply(multiply(conjugate(parent), turn), parent), np.broadcast_to(joint.rest, turn.shape))
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    flips = np.cumprod(np.where(np.sum(q[1:] * q[:-1], -1) < 0, -1.0, 1.0))
-    q[1:] *= flips[:, None]
-    return q
+    count = len(angles[AXES[0]])
+    out = np.empty((count, 4))
+    before, sign = None, 1.0      # the last key's rotation before its flip, and the flips so far
+    for k in range(0, count, ROTATION_CHUNK):   # a chunk at a time: each product is (keys, 4) floats
+        turn = quaternions(*(joint.share * angles[a][k:k + ROTATION_CHUNK] for a in AXES))
+        if facing < 0:        # an avatar looking along -z: its left is -x, its up-turn about +x
+            turn = turn * np.array([-1.0, 1.0, -1.0, 1.0])
+        parent = np.broadcast_to(joint.parent_rest, turn.shape)
+        q = multiply(multiply(multiply(conjugate(parent), turn), parent), np.broadcast_to(joint.rest, turn.shape))
+        q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+        steps = np.where(np.sum(q[1:] * q[:-1], -1) < 0, -1.0, 1.0)     # a key opposite the one before
+        if before is None:
+            flips = np.concatenate(([1.0], np.cumprod(steps)))
+        else:
+            flips = sign * np.cumprod(np.concatenate(([-1.0 if np.sum(q[0] * before) < 0 else 1.0], steps)))
+        before, sign = q[-1].copy(), float(flips[-1])
+        out[k:k + len(q)] = q * flips[:, None]
+    return out
 
 
 def missing_bone_warnings(source: str, found: Rig, timeline) -> list[Diagnostic]:
