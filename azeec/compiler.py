@@ -161,9 +161,10 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
     if options.sample_fps:
         _sampling_within_budget(timeline, options.sample_fps)
     keyframes = keys_of(timeline)
-    rotations = bone_keys(timeline, key_options)
     glb = None
-    if export:
+    if not export:
+        rotations = bone_keys(timeline, key_options)
+    else:
         with clock("avatar load"):
             avatar = shared.get(("avatar", options.avatar), lambda: load_avatar(options.avatar))
         curves = timeline.curves
@@ -185,13 +186,16 @@ def compile_source(text: str, file: str, options: Options = Options(), sources: 
             bindings = with_eye_looks(avatar, with_looks, bindings, len(keyframes.morphs))
             keyframes, timeline = with_looks, both     # traced like the morphs
         diagnostics += problems
+        if lean:        # the morphs' curves are keyed and their sources named: the joints need only their channels
+            timeline, both, curves, uses = replace(timeline, curves={}), None, None, None
+        rotations = bone_keys(timeline, key_options)
         with clock("export"):
             diagnostics += overflow_warnings(avatar, keyframes, bindings)
         turned = [(j.node, keys.times, local_rotations(j, keys.angles, found.facing))
                   for bone, keys in rotations.items() for j in found.bones.get(bone, ())]
         diagnostics += missing_bone_warnings(avatar.source, found, timeline)
         if lean:
-            timeline = both = curves = uses = None
+            timeline = None
         with clock("export"):
             glb = export_file(avatar, keyframes, bindings, options.animation_name, turned)
         if not lean:

@@ -208,15 +208,16 @@ def export_file(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], n
                                       "interpolation": keyframes.interpolation})
         animation["channels"].append({"sampler": len(animation["samplers"]) - 1,
                                       "target": {"node": binding.target.node, "path": "weights"}})
-    inputs: dict[bytes, int] = {}                              # joints of one bone share their key times
+    inputs: list[tuple[np.ndarray, int]] = []                  # joints of one bone share their key times
     for node, key_times, rotations in joint_rotations:          # head, neck and eyes: LINEAR quaternions
         key_times = np.asarray(key_times, dtype=np.float32)
-        stored = key_times.tobytes()
-        if stored not in inputs:
-            inputs[stored] = add_accessor(bufferView=add_view(stored), componentType=FLOAT, count=len(key_times),
-                                          type="SCALAR", min=[float(key_times.min())], max=[float(key_times.max())])
-        sampler_input = inputs[stored]
-        output = add_accessor(bufferView=add_view(np.asarray(rotations, dtype=np.float32).tobytes()),
+        bits = key_times.view(np.uint32)                        # the same times, bit for bit
+        sampler_input = next((i for seen, i in inputs if np.array_equal(seen, bits)), None)
+        if sampler_input is None:
+            sampler_input = add_accessor(bufferView=add_view(key_times), componentType=FLOAT, count=len(key_times),
+                                         type="SCALAR", min=[float(key_times.min())], max=[float(key_times.max())])
+            inputs.append((bits, sampler_input))
+        output = add_accessor(bufferView=add_view(np.asarray(rotations, dtype=np.float32)),
                               componentType=FLOAT, count=len(key_times), type="VEC4")
         animation["samplers"].append({"input": sampler_input, "output": output, "interpolation": "LINEAR"})
         animation["channels"].append({"sampler": len(animation["samplers"]) - 1,

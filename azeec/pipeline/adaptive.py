@@ -30,7 +30,8 @@ def linear_on(timeline: Timeline, t: np.ndarray, release: bool = False) -> Keyfr
     everywhere else), as float32, as the file stores them (release: tracks_of)."""
     tracks = tracks_of(timeline.curves.values(), lambda curve: linear_track(curve, t), release)
     keep = changing_keys(tracks, len(t))
-    return Keyframes("LINEAR", tuple(timeline.curves), t[keep].astype(np.float32), kept(tracks, keep))
+    tracks = kept(tracks, keep)         # before the kept times: not both of their work arrays at once
+    return Keyframes("LINEAR", tuple(timeline.curves), t.astype(np.float32)[keep], tracks)
 
 
 def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE, release: bool = False) -> Keyframes:

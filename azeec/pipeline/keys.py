@@ -185,7 +185,8 @@ def cubic_keys(timeline: Timeline, tolerance: float = TOLERANCE, release: bool =
         ins[mine] = keys.in_tangents          # slopes break only at a curve's own keys
         tracks.append(track(np.arange(lo, hi), values, ins, outs))
     keep = changing_keys(tracks, len(t), tangents=True)
-    return Keyframes("CUBICSPLINE", morphs, t[keep].astype(np.float32), kept(tracks, keep))
+    tracks = kept(tracks, keep)
+    return Keyframes("CUBICSPLINE", morphs, t.astype(np.float32)[keep], tracks)
 
 
 def sampled_keys(timeline: Timeline, fps: float, release: bool = False) -> Keyframes:
