@@ -370,12 +370,21 @@ def first_difference(a: bytes, b: bytes) -> str:
     return f"byte {at}, line {line + 1}, column {col + 1}: base {show(la)}\n      head {show(lb)}"
 
 
+# A batch's summary line ends with the run's own clock ("0.14 s, 96.2 files/s"), which no two
+# runs share, the base's with itself included: those two figures are compared as placeholders.
+CLOCK = re.compile(rb"^(azeec: \d+ files: [^\n]*; )[\d.,]+ s, [\d.,]+ files/s$", re.M)
+
+
+def _clock_masked(text: bytes) -> bytes:
+    return CLOCK.sub(rb"\1<seconds>, <files/s>", text)
+
+
 def compare(base: tuple, head: tuple) -> list[str]:
     diffs = []
     if base[0] != head[0]:
         diffs.append(f"exit code: base {base[0]}, head {head[0]}")
     for what, i in (("stdout", 1), ("stderr", 2)):
-        if base[i] != head[i]:
+        if _clock_masked(base[i]) != _clock_masked(head[i]):
             diffs.append(f"{what}: {first_difference(base[i], head[i])}")
     for name in sorted(set(base[3]) | set(head[3])):
         if name not in head[3]:
