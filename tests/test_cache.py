@@ -48,7 +48,8 @@ def test_this_test_session_has_a_cache_of_its_own(compile_azee):
     assert cache.folder() == conftest.SESSION_CACHE
     assert compile_azee("big-threatening(hot())\n").code == 0
     kinds = {p.name.rsplit("-", 1)[0] for p in conftest.SESSION_CACHE.iterdir() if p.suffix in (".pickle", ".lark")}
-    assert {"library", "morphset-azee94", "plan", "grammar-functional"} <= kinds
+    # a functional utterance is read without lark (language/reader.py): no grammar-functional entry
+    assert {"library", "morphset-azee94", "plan", "joints"} <= kinds
 
 
 def test_the_same_bytes_with_and_without_the_cache(tmp_path):
