@@ -294,17 +294,26 @@ def test_stopping_after_schedule_reports_what_a_whole_compile_reports(name):
     assert corrective and all(isinstance(whole.timeline.curves[c], CorrectiveCurve) for c in corrective)
 
 
-@pytest.mark.parametrize("options", [Options(), Options(interpolation="cubic")], ids=["linear", "cubic"])
-def test_weights_made_as_the_file_is_written_are_the_same_bytes(options, monkeypatch):
+@pytest.mark.parametrize("avatar", ["built-in", "multimesh"])
+@pytest.mark.parametrize("cubic", [False, True], ids=["linear", "cubic"])
+def test_weights_made_as_the_file_is_written_are_the_same_bytes(cubic, avatar, monkeypatch, tmp_path):
     """Past DEFER_ENTRIES (a long animation) the weights' arrays are made as the file is
-    written: the same file, whatever the threshold."""
+    written: the same file, whatever the threshold, and each node's own weights (an avatar
+    of several meshes: each node's pieces are made after every node's are counted)."""
+    import sys
     import azeec.gltf.export as export
     from azeec.gltf.container import Deferred
+    from conftest import ROOT
+    sys.path.insert(0, str(ROOT / "tests" / "avatars"))
+    import builders
+    path = builders.arkit_multimesh(tmp_path / "multi.glb") if avatar == "multimesh" else None
+    options = Options(interpolation="cubic" if cubic else "linear", avatar=path)
     text = "big-threatening(no-worries(hot()))\nwith-worry(hot())\ntoo-scared-to-look(hot())\n"
     eager = compile_source(text, "u.azee", options)
     monkeypatch.setattr(export, "DEFER_ENTRIES", 0)
     lean = compile_source(text, "u.azee", options, lean=True)
-    assert sum(isinstance(p, Deferred) for p in lean.glb.pieces) >= 2     # indices and values of a node
+    deferred = sum(isinstance(p, Deferred) for p in lean.glb.pieces)
+    assert deferred >= (6 if avatar == "multimesh" else 2)     # indices and values of each node
     assert len(lean.glb) == len(eager.glb) and bytes(lean.glb) == eager.glb
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from azeec.gltf.avatar import MorphTarget
-from azeec.gltf.export import Binding, _deferred_output_fields, _output_fields, _weights, driven
+from azeec.gltf.export import Binding, _output_fields, _weights, driven
 from azeec.pipeline.keys import changing
 from azeec.pipeline.tracks import Keyframes, changing_keys, kept
 
@@ -112,7 +112,8 @@ def test_the_weights_accessor_is_what_dense_rows_give(seed):
         views.append(b"".join(d.tobytes() if isinstance(d, np.ndarray) else b"".join(map(bytes, d)) for d in parts))
         return len(views) - 1
     chunk = int(rng.choice([1, 3, 7, 1 << 16]))         # keys put in order at once
-    fields = _output_fields(_weights(binding, keys, chunk), count * len(keys.parts) * width, add_view, "a weight")
+    fields = _output_fields(lambda: _weights(binding, keys, chunk), count * len(keys.parts) * width, add_view,
+                            "a weight")
     expected, expected_views = dense_output(binding, keys)
     assert fields["count"] == expected["count"]
     assert ("sparse" in fields) == ("sparse" in expected)
@@ -121,7 +122,8 @@ def test_the_weights_accessor_is_what_dense_rows_give(seed):
     assert views == expected_views
     eager = views[:]
     views.clear()      # made as the file is written (a long animation): the same fields and bytes
-    assert _deferred_output_fields(binding, keys, count * len(keys.parts) * width, add_view, "a weight") == fields
+    assert _output_fields(lambda: _weights(binding, keys, chunk), count * len(keys.parts) * width, add_view, "a weight",
+                          deferred=True) == fields
     assert views == eager
     for index, at, (sums,) in driven(binding, keys):       # what overflow warnings read
         assert np.all(np.diff(at) > 0) and len(at) == len(sums)

@@ -13,6 +13,7 @@ and tongue meshes move together. The avatar's JSON is copied as it is; only
 from __future__ import annotations
 
 import base64
+import functools
 import json
 from dataclasses import dataclass
 
@@ -201,9 +202,8 @@ def export_file(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], n
     for binding in bindings:
         count = keyframes.count * len(keyframes.parts) * len(binding.target.names)
         what = f"a weight of node {binding.target.node}"
-        fields = (_deferred_output_fields(binding, keyframes, count, add_view, what) if defer else
-                  _output_fields(_weights(binding, keyframes), count, add_view, what))
-        output = add_accessor(**fields)
+        make = functools.partial(_weights, binding, keyframes)     # called again as the file is written
+        output = add_accessor(**_output_fields(make, count, add_view, what, defer))
         animation["samplers"].append({"input": time_accessor, "output": output,
                                       "interpolation": keyframes.interpolation})
         animation["channels"].append({"sampler": len(animation["samplers"]) - 1,
@@ -299,56 +299,43 @@ def _weights(binding: Binding, keyframes: Keyframes, chunk: int = KEY_CHUNK):
         yield flat, values
 
 
-def _deferred_output_fields(binding: Binding, keyframes: Keyframes, count: int, add_view, what: str) -> dict:
-    """_output_fields with the sparse arrays made as the file is written: counted (and checked
-    finite) now, in one pass over the pieces of keys, kept by none."""
+def _output_fields(make, count: int, add_view, what: str, deferred: bool = False) -> dict:
+    """The sampler output, `count` floats of which those at the positions of the pieces make()
+    yields are their values (all finite, E118): sparse over zeros when that is smaller, dense
+    floats otherwise. deferred: the pieces are counted now and made again as the file is
+    written (container.Deferred), kept by none."""
+    pieces = None if deferred else list(make())
+
+    def again():
+        return make() if pieces is None else pieces
     stored = total = 0
-    for _, values in _weights(binding, keyframes):
+    for _, values in again():
         _finite(values, what)
         stored += int(np.count_nonzero(values))
         total += len(values)
     index_type, index_dtype = _index_type(count)
+    base = dict(componentType=FLOAT, count=int(count), type="SCALAR")
     if not (stored and stored * (4 + np.dtype(index_dtype).itemsize) < count * 4):
-        return _output_fields(_weights(binding, keyframes), count, add_view, what)
-    every = stored == total
+        dense = np.zeros(count, dtype=np.float32)
+        for flat, values in again():
+            dense[flat] = values
+        return dict(base, bufferView=add_view(dense))
+    every = stored == total             # no -0.0 among them: no copy to leave it out
 
     def indices():
-        for flat, values in _weights(binding, keyframes):
+        for flat, values in again():
             yield (flat if every else flat[values != 0]).astype(index_dtype, copy=False)
 
     def data():
-        for _, values in _weights(binding, keyframes):
+        for _, values in again():
             yield values if every else values[values != 0]
-    return dict(componentType=FLOAT, count=int(count), type="SCALAR",
-                sparse={"count": stored,
-                        "indices": {"bufferView": add_view(Deferred(stored * np.dtype(index_dtype).itemsize, indices)),
-                                    "componentType": index_type},
-                        "values": {"bufferView": add_view(Deferred(stored * 4, data))}})
-
-
-def _output_fields(pieces: list[tuple[np.ndarray, np.ndarray]], count: int, add_view, what: str) -> dict:
-    """The sampler output, `count` floats of which those at the pieces' positions are their
-    values (all finite, E118): sparse over zeros when that is smaller, dense floats otherwise."""
-    pieces = list(pieces)
-    for _, values in pieces:
-        _finite(values, what)
-    nonzero = [values != 0 for _, values in pieces]
-    index_type, index_dtype = _index_type(count)
-    stored = sum(int(np.count_nonzero(n)) for n in nonzero)
-    sparse_size = stored * (4 + np.dtype(index_dtype).itemsize)
-    base = dict(componentType=FLOAT, count=int(count), type="SCALAR")
-    if stored and sparse_size < count * 4:
-        every = stored == sum(len(values) for _, values in pieces)   # no -0.0 among them: no copy to leave it out
-        indices = add_view([(flat if every else flat[n]).astype(index_dtype, copy=False)
-                            for (flat, _), n in zip(pieces, nonzero)])
-        data = add_view([values if every else values[n] for (_, values), n in zip(pieces, nonzero)])
-        return dict(base, sparse={"count": stored,
-                                  "indices": {"bufferView": indices, "componentType": index_type},
-                                  "values": {"bufferView": data}})
-    dense = np.zeros(count, dtype=np.float32)
-    for flat, values in pieces:
-        dense[flat] = values
-    return dict(base, bufferView=add_view(dense))
+    if deferred:
+        views = (add_view(Deferred(stored * np.dtype(index_dtype).itemsize, indices)),
+                 add_view(Deferred(stored * 4, data)))
+    else:
+        views = (add_view(list(indices())), add_view(list(data())))
+    return dict(base, sparse={"count": stored, "indices": {"bufferView": views[0], "componentType": index_type},
+                              "values": {"bufferView": views[1]}})
 
 
 def _index_type(count: int) -> tuple[int, type]:

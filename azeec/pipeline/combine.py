@@ -109,9 +109,8 @@ class RampTable:
     ramps plus the few ramps under way at each time. `eval` asks sorted times.
     """
 
-    def __init__(self, contributions=(), ramps: np.ndarray | None = None):
-        """From contributions, or from their `ramp_rows` already made."""
-        rows = ramp_rows(contributions) if ramps is None else ramps
+    def __init__(self, rows: np.ndarray):
+        """From ramp rows (t0, t1, v0, v1, ease code): Contributions.rows, or some of them."""
         rows = rows[rows[:, 3] != rows[:, 2]]         # a ramp that does not move adds nothing
         self.t0, self.t1 = np.ascontiguousarray(rows[:, 0]), np.ascontiguousarray(rows[:, 1])
         self.rise = rows[:, 3] - rows[:, 2]
@@ -175,12 +174,6 @@ class RampTable:
         if slopes:
             slope = slope + np.bincount(at, weights=np.where(span > 0, rise * df / safe, 0.0), minlength=n)
         return _snap(value), slope
-
-
-def ramp_rows(contributions) -> np.ndarray:
-    """Every ramp of the contributions, in order, as a row (t0, t1, v0, v1, ease code)."""
-    return np.array([(r.t0, r.t1, r.v0, r.v1, EASE_CODES[r.ease]) for c in contributions for r in c.envelope.ramps],
-                    dtype=float).reshape(-1, 5)
 
 
 def _snap(value: np.ndarray) -> np.ndarray:
@@ -272,7 +265,7 @@ class Pool:
 
     @functools.cached_property
     def table(self) -> RampTable:
-        return RampTable(ramps=self.ramps)
+        return RampTable(self.ramps)
 
     @functools.cached_property
     def clusters(self) -> tuple[RampTable, list]:
@@ -280,7 +273,7 @@ class Pool:
         sum (a ramp table); only groups that overlap need the policy."""
         c = self.contributions
         if not len(c):
-            return RampTable(ramps=c.rows), []
+            return RampTable(c.rows), []
         starts, ends = c.starts, c.ends
         order = np.lexsort((ends, starts))
         reach = np.maximum.accumulate(ends[order])
@@ -288,14 +281,12 @@ class Pool:
         group = np.cumsum(~joins) - 1
         sizes = np.bincount(group)
         alone = order[sizes[group] == 1]
-        rows = np.concatenate([np.arange(c.offsets[k], c.offsets[k + 1]) for k in alone.tolist()] or
-                              [np.zeros(0, dtype=np.int64)])
         shared = []
         for g in np.flatnonzero(sizes > 1).tolist():
             members = order[group == g]
             shared.append((float(starts[members].min()), float(ends[members].max()),
                            [self.items[k] for k in members.tolist()]))
-        return RampTable(ramps=c.rows[rows].reshape(-1, 5)), shared
+        return RampTable(c.rows_of(alone)), shared
 
     @functools.cached_property
     def by_time(self) -> ByTime:

@@ -209,16 +209,17 @@ class Contributions:
         """Each contribution's end: its last ramp's t1."""
         return self.rows[self.offsets[1:] - 1, 1]
 
-    def priorities(self) -> np.ndarray:
-        return np.array([self.sources[k][3] for k in self.which.tolist()], dtype=float)
+    def rows_of(self, which: np.ndarray) -> np.ndarray:
+        """The ramp rows of the contributions `which` (indices, in any order), theirs in turn."""
+        lo = self.offsets[which]
+        n = self.offsets[which + 1] - lo
+        return self.rows[np.repeat(lo - (np.cumsum(n) - n), n) + np.arange(int(n.sum()))].reshape(-1, 5)
 
     def select(self, keep: np.ndarray) -> Contributions:
         """The contributions where `keep` holds, in order."""
         keep = np.flatnonzero(keep)
         counts = (self.offsets[1:] - self.offsets[:-1])[keep]
-        rows = np.concatenate([np.arange(self.offsets[k], self.offsets[k + 1]) for k in keep.tolist()] or
-                              [np.zeros(0, dtype=np.int64)])
-        return Contributions(self.rows[rows].reshape(-1, 5), np.concatenate(([0], np.cumsum(counts, dtype=np.int64))),
+        return Contributions(self.rows_of(keep), np.concatenate(([0], np.cumsum(counts, dtype=np.int64))),
                              self.weights[keep], self.which[keep], self.sources)
 
     def scaled(self, k: float) -> Contributions:

@@ -54,17 +54,19 @@ def tracks_of(curves, make, release: bool = False) -> list[Track]:
     AUs), so the tracks grow as the curves' indexes go: at 100,000 applications these were
     ~100 MB at the peak."""
     curves = list(curves)
-    last = {}
+    if not release:
+        return [make(curve) for curve in curves]
+    last: dict[int, tuple] = {}        # each curve: the last position that asks for it
     for i, curve in enumerate(curves):
         for c in (curve, *getattr(curve, "factors", ())):
-            last[id(c)] = i
+            last[id(c)] = (i, c)
     done: dict[int, list] = {}
-    for c in {id(c): c for curve in curves for c in (curve, *getattr(curve, "factors", ()))}.values():
-        done.setdefault(last[id(c)], []).append(c)
+    for i, c in last.values():
+        done.setdefault(i, []).append(c)
     out = []
     for i, curve in enumerate(curves):
         out.append(make(curve))
-        for c in done.get(i, ()) if release else ():
+        for c in done.get(i, ()):
             c.release()
     return out
 
@@ -77,16 +79,12 @@ def linear_track(curve, t: np.ndarray) -> Track:
     (support_at), evaluated and kept a chunk at a time (`track` of the whole, without its
     temporaries: at 100,000 applications they were 130 MB for one curve)."""
     at = curve.support_at(t).astype(INDEX)
-    pieces = []
-    for k in range(0, len(at), CHUNK):
-        part = at[k:k + CHUNK]
-        values = curve.value(t[part]).astype(np.float32)
-        keep = ~at_rest(values)
-        pieces.append((part[keep], values[keep]))
+    pieces = [track(part, curve.value(t[part]).astype(np.float32))
+              for part in (at[k:k + CHUNK] for k in range(0, len(at), CHUNK))]
     if len(pieces) == 1:
-        return Track(*pieces[0])
-    return Track(np.concatenate([p for p, _ in pieces] or [np.zeros(0, dtype=INDEX)]),
-                 np.concatenate([v for _, v in pieces] or [np.zeros(0, dtype=np.float32)]))
+        return pieces[0]
+    return Track(np.concatenate([p.at for p in pieces] or [at]),
+                 np.concatenate([p.values for p in pieces] or [np.zeros(0, dtype=np.float32)]))
 
 
 @dataclass(eq=False, repr=False)
