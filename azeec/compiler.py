@@ -9,12 +9,13 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable
 from contextlib import AbstractContextManager
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 from azeec.base.diagnostics import CompileError, Diagnostic, Sources, Span
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_PROFILE_BYTES, MAX_SAMPLES, inputs_read, note_reads, read_text, reads_since, text_read
+from azeec.base.records import record
 from azeec.data.library import load_library, set_combine
 from azeec.data.morphset import load_morphset
 from azeec.gltf.avatar import load_avatar
@@ -31,7 +32,7 @@ from azeec.pipeline.schedule import DEFAULT_COMBINE, Timeline, schedule
 from azeec.pipeline.score import Score
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@record(frozen=True, eq=False, repr=False)
 class Options:
     """A compile's settings, the command line's flags; every default is here."""
     notation: str = "auto"
@@ -49,7 +50,7 @@ class Options:
     blinks: bool = False              # a natural blink between each two utterances (--blinks)
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@record(frozen=True, eq=False, repr=False)
 class Result:
     """What each stage handed the next, and every warning on the way. A lean compile (the
     command line's) keeps none of module, score and timeline, and its glb is a GlbFile."""

@@ -6,6 +6,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 import conftest
 from azeec.base import cache
 
@@ -91,3 +93,21 @@ def test_the_code_stamp_changes_with_any_edit_of_a_module(tmp_path):
     (package / "data" / "plan.py").unlink()
     assert len({stamp, edited, added}) == 3 and cache.code_stamp(str(package)) == edited
     assert len(cache._code_stamp()) == 32
+
+
+def test_the_cached_rules_are_read_one_by_one_when_asked_for():
+    """The library's entry holds each built-in rule as a pickle of its own (data.library.Rules):
+    read back, a rule is unpickled when first asked for, and the mapping is the rules' dict."""
+    import pickle
+    from azeec.data.library import Rules, _parse_builtin, _builtin_texts, _without_trees
+    built = _without_trees(_parse_builtin(_builtin_texts())).rules
+    back = pickle.loads(pickle.dumps(built))
+    assert isinstance(back, Rules) and list(back) == list(built) and len(back) == len(built) > 40
+    assert "big-threatening" in back and "no-such-rule" not in back and back._read == {}
+    rule = back["big-threatening"]
+    assert back["big-threatening"] is rule and list(back._read) == ["big-threatening"]
+    assert pickle.dumps(rule) == pickle.dumps(built["big-threatening"])
+    assert pickle.loads(pickle.dumps(back))._pickled == back._pickled    # read again as it was stored
+    with pytest.raises(KeyError):
+        back["no-such-rule"]
+    assert [r.name for r in back.values()] == list(built)

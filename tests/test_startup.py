@@ -15,7 +15,7 @@ import tomllib
 
 import pytest
 
-from azeec.base.records import stored
+from azeec.base.records import declared, record, stored
 from conftest import ROOT
 
 # Runs `python -m azeec ARGS` in this interpreter and, as azeec ends the process, prints
@@ -55,10 +55,11 @@ def test_a_compile_loads_what_it_uses_and_no_more(tmp_path):
     # multiprocessing: only -j with several files starts workers; lark: only the vertical
     # notation and what the quick reader does not take (a syntax error) need it; tomllib: the
     # shipped TOML tables come from the cache; tempfile (and random): output names its own;
-    # shutil: the parser's help formatter sizes itself; string: only a diagnostic's wording
+    # shutil: the parser's help formatter sizes itself; string: only a diagnostic's wording;
+    # hashlib and hmac (OpenSSL's libcrypto): the cache's hashes and tags are BLAKE2b's own
     assert not modules & {"difflib", "pygltflib", "matplotlib", "azeec.language.fmt", "azeec.view.server",
                           "multiprocessing", "concurrent.futures", "lark", "azeec.language.lalr", "tomllib",
-                          "tempfile", "random", "shutil", "string"}
+                          "tempfile", "random", "shutil", "string", "hashlib", "hmac", "_hashlib"}
 
 
 @pytest.mark.parametrize("text, code", [("big-threatening\n hot\n", 0), ("big-threatening(hot(),, )\n", 1)])
@@ -97,7 +98,7 @@ def test_python_starts_in_the_checkouts_venv_without_an_import_hook():
 # results docs/architecture.md calls frozen, and the compared ones (a hash needs it). Every other class a compile loads is a plain data class,
 # compared by identity, without a generated repr: Python 3.11 builds each generated method
 # with exec (~65 us each), and the 89 classes on a compile's way had 505 of them, ~40 ms of
-# a start; now 139.
+# a start; then 104 in 55 classes, of which a one-sign compile calls 28.
 COMPARED = {"azeec.base.diagnostics.Span", "azeec.base.diagnostics.Diagnostic", "azeec.base.diagnostics.Label",
             "azeec.data.combine.Combine", "azeec.data.motions.MotionTemplate", "azeec.pipeline.score.Block",
             "azeec.data.constraints.MorphConstraint", "azeec.data.constraints.ManualConstraint",
@@ -108,13 +109,18 @@ FROZEN = (COMPARED - {"azeec.pipeline.ramps.Ramp", "azeec.pipeline.ramps.Envelop
           | {"azeec.compiler.Options", "azeec.compiler.Result", "azeec.pipeline.schedule.Timeline",
              "azeec.gltf.avatar.Avatar"})
 # The classes of what the cache holds, which a compile reads back with pickle (no __init__):
-# their __init__ is made on first use (azeec.base.records.stored); the others' at import.
+# their __init__ is made on first use even when frozen (azeec.base.records.stored).
 STORED_IN = ("azeec.data.nodes.", "azeec.data.plan.", "azeec.data.profiles.", "azeec.data.morphset.",
              "azeec.data.library.", "azeec.data.combine.", "azeec.data.constraints.")
+STORED = {"azeec.data.motions.MotionTemplate", "azeec.pipeline.joints.JointTable"}
 MADE_AT_IMPORT = {"azeec.data.constraints.Motion"}   # score.STILL is one
+# dataclass's own defaults, which a record's declared parameters are read against.
+DATACLASS = {"init": True, "repr": True, "eq": True, "order": False, "unsafe_hash": False, "frozen": False}
 
 
-def test_the_data_classes_a_compile_loads_generate_only_the_methods_it_uses(tmp_path):
+def test_the_data_classes_a_compile_loads_make_only_the_methods_it_uses_and_on_use(tmp_path):
+    """A record (azeec.base.records) makes each method dataclass writes on its first call, but a
+    frozen one's __init__ at import (unless it is stored); every data class a compile loads is one."""
     src = tmp_path / "one.azee"
     src.write_text("big-threatening(hot())\n")
     seen = _run(tmp_path, "compile", src, "-o", tmp_path / "one.glb")
@@ -122,12 +128,16 @@ def test_the_data_classes_a_compile_loads_generate_only_the_methods_it_uses(tmp_
     classes = {f"{m}.{name}": c for m in seen["modules"] if m.startswith("azeec")
                for name, c in vars(importlib.import_module(m)).items()
                if dataclasses.is_dataclass(c) and isinstance(c, type) and c.__module__ == m}
-    assert len(classes) > 80 and COMPARED | SHOWN | FROZEN <= set(classes)
-    made = {kind: {name for name, c in classes.items() if getattr(c.__dataclass_params__, kind)}
-            for kind in ("eq", "repr", "frozen")}
+    assert len(classes) > 50 and COMPARED | SHOWN | FROZEN <= set(classes)
+    records = {name for name, c in classes.items() if "__record__" in vars(c)}
+    assert records == set(classes)      # every data class a compile loads
+    params = {name: {**DATACLASS, **declared(c)} for name, c in classes.items()}
+    made = {kind: {name for name, p in params.items() if p[kind]} for kind in ("eq", "repr", "frozen")}
     assert made == {"eq": COMPARED, "repr": SHOWN, "frozen": FROZEN}
+    stored_classes = {name for name in classes if name.startswith(STORED_IN)} - MADE_AT_IMPORT | STORED
     on_use = {name for name, c in classes.items() if not c.__dataclass_params__.init}
-    assert on_use == {name for name in classes if name.startswith(STORED_IN)} - MADE_AT_IMPORT and len(on_use) > 30
+    assert on_use == {name for name in records if not params[name]["frozen"]} | stored_classes
+    assert len(stored_classes) > 30 and len(on_use) > 60
 
 
 @stored(frozen=True)
@@ -189,6 +199,86 @@ def test_a_stored_class_is_built_as_its_data_class_twin(args, kwargs):
             StoredPlain(*broken)
         assert str(mine.value).split("(")[-1] == str(theirs.value).split("(")[-1]
     assert dataclasses.replace(StoredPlain(1), b="z").b == "z"
+
+
+@pytest.mark.parametrize("params", [{}, {"frozen": True}, {"order": True, "frozen": True, "slots": True},
+                                    {"slots": True, "repr": False}, {"eq": False, "repr": False}, {"unsafe_hash": True},
+                                    {"frozen": True, "eq": False}])
+def test_a_record_is_its_data_class_twin(params):
+    """A record's methods, made on first use, are dataclass's: equality, hash (or none),
+    repr, order, frozen fields, replace, pickle, copy, fields, slots."""
+    import copy
+    import pickle
+    made = {}
+    for make in (dataclass, record, stored):
+        @make(**params)
+        class Point:
+            """A point."""
+            x: int
+            y: int = 0
+            tags: list = field(default_factory=list, compare=False, repr=False)
+        Point.__qualname__ = Point.__name__ = f"Point_{make.__name__}"
+        globals()[Point.__name__] = Point     # so that pickle finds it
+        made[make] = Point
+    for kind, Point in made.items():
+        twin = made[dataclass]
+        a, b, c = Point(1, 2), Point(1, 2), Point(2)
+        assert (a == b, a == c, a != c, a == 1) == (twin(1, 2) == twin(1, 2), twin(1, 2) == twin(2),
+                                                  twin(1, 2) != twin(2), twin(1, 2) == 1)
+        assert (Point.__hash__ is None) == (twin.__hash__ is None)
+        if twin.__hash__ is not None and params.get("eq", True):
+            assert hash(a) == hash(b) == hash(twin(1, 2))
+        if params.get("repr", True):
+            assert repr(a).replace(Point.__name__, "P") == repr(twin(1, 2)).replace(twin.__name__, "P")
+        if params.get("order"):
+            assert sorted([c, a]) == [a, c] and a <= b < c and c > a >= b
+        else:
+            with pytest.raises(TypeError):
+                a < c
+        if params.get("frozen"):
+            with pytest.raises(dataclasses.FrozenInstanceError):
+                a.x = 3
+        else:
+            a.x = 3
+            assert a.x == 3
+        assert dataclasses.replace(c, y=5).y == 5 and dataclasses.astuple(c) == (2, 0, [])
+        for back in (pickle.loads(pickle.dumps(c)), copy.copy(c)):
+            assert type(back) is Point and dataclasses.astuple(back) == (2, 0, [])
+        assert c.tags is not Point(2).tags
+        assert [f.name for f in dataclasses.fields(Point)] == ["x", "y", "tags"] and Point.__match_args__ == ("x", "y", "tags")
+        assert hasattr(Point, "__slots__") == bool(params.get("slots"))
+        if kind is not dataclass:
+            assert declared(Point) == params
+
+
+@pytest.mark.parametrize("params", [{"frozen": True}, {}, {"unsafe_hash": True}])
+def test_a_record_with_its_own_equality_hashes_as_its_data_class_twin(params):
+    """A class body that defines __eq__ has Python set __hash__ to None; dataclass takes that
+    as no hash of the class's own (and, frozen, writes one), and so does a record."""
+    made = {}
+    for make in (dataclass, record, stored):
+        @make(**params)
+        class Named:
+            """A name, compared without case."""
+            name: str
+
+            def __eq__(self, other):
+                return self.name.lower() == other.name.lower()
+        made[make] = Named
+    twin = made[dataclass]
+    for Named in made.values():
+        assert Named("a") == Named("A")
+        assert (Named.__hash__ is None) == (twin.__hash__ is None)
+        if twin.__hash__ is not None:
+            assert hash(Named("a")) == hash(twin("a"))
+
+
+def test_a_record_asks_for_equality_where_it_is_ordered_as_dataclass_does():
+    for make in (dataclass, record, stored):
+        with pytest.raises(ValueError, match="eq must be true if order is true"):
+            @make(order=True, eq=False)
+            class Point:
+                x: int
 
 
 def test_a_misspelt_name_loads_difflib_for_its_hint(tmp_path):

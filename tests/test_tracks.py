@@ -1,9 +1,11 @@
-"""Sparse keys held to the dense arrays they stand for: keys and export work on tracks
-((key index, value) pairs per morph), and must keep exactly the keys, and write exactly the
+"""Sparse keys held to the dense arrays they stand for: keys and export work on tracks (a
+morph's values on runs of consecutive keys), and must keep exactly the keys, and write exactly the
 bytes, that morph x key arrays would. The references here are the dense forms, written out
 plainly: keys.changing over a (morphs, keys) array, and a weights accessor built from full
 rows of every driven target."""
 from __future__ import annotations
+
+import cProfile
 
 import numpy as np
 import pytest
@@ -11,7 +13,9 @@ import pytest
 from azeec.gltf.avatar import MorphTarget
 from azeec.gltf.export import Binding, _output_fields, _weights, driven
 from azeec.pipeline.keys import changing
-from azeec.pipeline.tracks import Keyframes, changing_keys, kept
+from azeec.pipeline import tracks
+from azeec.pipeline.curves import run_members, runs, runs_of
+from azeec.pipeline.tracks import Keyframes, Track, changing_keys, kept
 
 F32 = np.float32
 
@@ -33,8 +37,9 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 @pytest.mark.parametrize("seed", range(120))
-def test_tracks_keep_the_keys_dense_rows_keep(seed):
+def test_tracks_keep_the_keys_dense_rows_keep(seed, monkeypatch):
     rng = np.random.default_rng(seed)
+    monkeypatch.setattr(tracks, "CHUNK", int(rng.choice([1, 2, 3, 7, 1 << 16])))    # entries looked at at once
     morphs, count = int(rng.integers(0, 5)), int(rng.integers(1, 60))
     cubic = bool(rng.integers(0, 2))
     times = np.arange(count, dtype=F32)
@@ -56,6 +61,71 @@ def test_tracks_keep_the_keys_dense_rows_keep(seed):
         assert same_bits(after.in_tangents, ins[:, keep]) and same_bits(after.out_tangents, outs[:, keep])
     else:
         assert not after.in_tangents.any() and after.in_tangents.shape == values[:, keep].shape
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_a_track_of_runs_gives_back_the_keys_it_was_made_of(seed):
+    """A track keeps its keys as runs of consecutive keys; every view of them (all, a slice of
+    entries, the entries on a stretch of keys) is what the plain key array says."""
+    rng = np.random.default_rng(seed)
+    at = np.flatnonzero(rng.random(int(rng.integers(0, 200))) < rng.uniform(0.05, 0.95)) + int(rng.integers(0, 5))
+    keys = Track.at_keys(at, np.ones(len(at), dtype=F32))
+    assert same_bits(keys.at, at.astype(np.int32))
+    lengths = np.diff(keys.offsets)
+    assert np.all(lengths > 0) and not np.any(keys.firsts[1:] == keys.firsts[:-1] + lengths[:-1])   # fewest runs
+    for _ in range(10):
+        lo, hi = sorted(int(x) for x in rng.integers(0, len(at) + 1, 2))
+        assert same_bits(keys.keys(lo, hi), at[lo:hi].astype(np.int32))
+        first, stop = sorted(int(x) for x in rng.integers(0, (at[-1] if len(at) else 0) + 3, 2))
+        assert keys.entries(first, stop) == tuple(int(i) for i in np.searchsorted(at, (first, stop)))
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_the_union_of_ranges_as_runs_is_the_plain_union(seed):
+    """curves.runs, run_members and runs_of against a set of integers built one by one."""
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(0, 8))
+    lo = np.sort(rng.integers(0, 60, m))
+    hi = lo + rng.integers(-2, 12, m)
+    union = np.array(sorted({k for a, b in zip(lo, hi) for k in range(a, b)}), dtype=np.int32)
+    firsts, offsets = runs(lo, hi)
+    assert same_bits(run_members(firsts, offsets), union)
+    assert [a.tolist() for a in runs_of(union)] == [firsts.tolist(), offsets.tolist()]
+    for _ in range(5):
+        a, b = sorted(int(x) for x in rng.integers(0, len(union) + 1, 2))
+        assert same_bits(run_members(firsts, offsets, a, b), union[a:b])
+
+
+class TableCurve:
+    """A curve under way on ranges of key indices, its value at a time read from a table."""
+
+    def __init__(self, rng, count: int):
+        m = int(rng.integers(0, 6))
+        self.lo = np.sort(rng.integers(0, count, m))
+        self.hi = np.minimum(self.lo + rng.integers(0, 25, m), count)
+        self.table = rng.choice([0.0, -0.0, 0.5, 1.0], count) if rng.random() < 0.5 else rng.uniform(-1, 1, count)
+        self.table[rng.random(count) < 0.3] = 0.0
+
+    def support_runs(self, t):
+        return runs(self.lo, self.hi)
+
+    def value(self, t):
+        return self.table[t.astype(np.int64)]
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_a_linear_track_made_a_chunk_at_a_time_is_the_track_of_the_whole(seed, monkeypatch):
+    rng = np.random.default_rng(seed)
+    monkeypatch.setattr(tracks, "CHUNK", int(rng.choice([1, 2, 3, 7, 1 << 16])))
+    count = int(rng.integers(1, 80))
+    curve, t = TableCurve(rng, count), np.arange(count, dtype=np.float64)
+    at = run_members(*curve.support_runs(t))
+    whole = tracks.track(at, curve.value(t[at]).astype(F32))
+    made = tracks.linear_track(curve, t)
+    assert same_bits(made.at, whole.at) and same_bits(made.values, whole.values)
+    profiled = cProfile.Profile().runcall(tracks.linear_track, curve, t)    # a profiler holds the frames' arrays
+    assert same_bits(profiled.at, whole.at) and same_bits(profiled.values, whole.values)
+    assert made.values.base is None and made.values.flags.owndata      # holds only what it keeps
 
 
 def dense_output(binding: Binding, keys: Keyframes) -> tuple[dict, list[bytes]]:

@@ -7,15 +7,13 @@ azeec's version, the Python version and azeec's own source, so a stale entry is 
 any failure to read or write just means no cache. Set AZEEC_NO_CACHE=1 to turn it off,
 AZEEC_CACHE_DIR to move it.
 
-Entries are pickles, and loading a pickle can run code: every entry carries an
-HMAC-SHA256 under a per-user key (`key`, 0600, in the 0700 folder, made on first
+Entries are pickles, and loading a pickle can run code: every entry carries a keyed
+BLAKE2b tag (BLAKE2's own MAC) under a per-user key (`key`, 0600, in the 0700 folder, made on first
 use), and an entry whose tag does not verify is never unpickled. A folder or key
 that others could write to, or that is not the user's own, turns the cache off."""
 from __future__ import annotations
 
 import functools
-import hashlib
-import hmac
 import os
 import pickle
 import stat
@@ -23,6 +21,14 @@ import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TypeVar
+
+try:   # hashlib's BLAKE2b and hmac's compare_digest, without hashlib (which hmac imports): it loads
+    # OpenSSL's libcrypto, 2 ms of every start (-X importtime: hashlib 3.8 ms, its _hashlib 3.3 ms)
+    from _blake2 import blake2b
+    from _operator import _compare_digest as compare_digest
+except ImportError:   # a Python that has them elsewhere
+    from hashlib import blake2b
+    from hmac import compare_digest
 
 from azeec import __version__
 from azeec.base.output import new_temporary
@@ -60,7 +66,7 @@ def code_stamp(package: str) -> bytes:
                 elif item.name.endswith(".py"):
                     info = item.stat()
                     found.append(f"{item.path[len(package):]}\0{info.st_size}\0{info.st_mtime_ns}")
-    return hashlib.sha256("\n".join(sorted(found)).encode("utf-8", "surrogateescape")).digest()
+    return blake2b("\n".join(sorted(found)).encode("utf-8", "surrogateescape"), digest_size=32).digest()
 
 
 Inputs = Iterable[tuple[str, str]]     # (label, text): what an entry was made from
@@ -69,13 +75,13 @@ Inputs = Iterable[tuple[str, str]]     # (label, text): what an entry was made f
 def entry(kind: str, inputs: Inputs) -> str:
     """An entry's name: its kind, and a hash of everything it was made from. Each label and
     text is length-prefixed, so no two different input lists hash alike."""
-    digest = hashlib.sha256(f"{__version__}\0{sys.version_info[:2]}\0{kind}".encode())
+    digest = blake2b(f"{__version__}\0{sys.version_info[:2]}\0{kind}".encode(), digest_size=16)
     digest.update(_code_stamp())
     for label, text in inputs:
         for part in (label.encode("utf-8"), text.encode("utf-8")):
             digest.update(len(part).to_bytes(8, "little"))
             digest.update(part)
-    return f"{kind}-{digest.hexdigest()[:32]}"
+    return f"{kind}-{digest.hexdigest()}"
 
 
 def cached(kind: str, inputs: Inputs, build: Callable[[], T], of_type: type) -> T:
@@ -89,7 +95,7 @@ def cached(kind: str, inputs: Inputs, build: Callable[[], T], of_type: type) -> 
     return value
 
 
-TAG = hashlib.sha256().digest_size
+TAG = 32
 MAX_ENTRY_BYTES = 64 * 1024 * 1024
 
 
@@ -122,7 +128,7 @@ def _private(where: Path, create: bool) -> bytes | None:
 
 
 def _tag(secret: bytes, name: str, body: bytes) -> bytes:
-    return hmac.new(secret, name.encode("utf-8") + b"\0" + body, hashlib.sha256).digest()
+    return blake2b(name.encode("utf-8") + b"\0" + body, key=secret, digest_size=TAG).digest()
 
 
 def _load(name: str):
@@ -140,7 +146,7 @@ def _load(name: str):
                 return None
             raw = handle.read(MAX_ENTRY_BYTES + TAG + 1)
         tag, body = raw[:TAG], raw[TAG:]
-        if len(body) > MAX_ENTRY_BYTES or not hmac.compare_digest(tag, _tag(secret, name, body)):
+        if len(body) > MAX_ENTRY_BYTES or not compare_digest(tag, _tag(secret, name, body)):
             return None     # not written by this user's azeec: never unpickled
         return pickle.loads(body)
     except Exception:

@@ -1,31 +1,79 @@
-"""Data classes whose `__init__` is made when one is first constructed, not at import.
+"""Data classes whose methods are made when one is first called, not at import.
 
-Python 3.11 builds every method a data class generates with exec, ~60 us each. The classes
-of what the cache holds (the checked rules, the morph set, the profiles and plans) are
-made once, when the cache is filled; a compile with a warm cache reads them back with
-pickle, which calls no `__init__`. Their 37 `__init__`s were 2 ms of its start.
+Python 3.11 builds every method a data class generates with exec, ~60 us each, and a
+one-sign compile loads dozens of data classes whose generated methods it mostly never
+calls. `record` is `dataclass` with the same parameters, whose `__init__`, `__repr__`,
+`__eq__`, order and `__hash__` are made, by dataclass itself, the first time each is called.
+A frozen class's `__init__` is made at import all the same: made later (on a frozen twin)
+it would cost a `__setattr__` and a `__delattr__` more.
+
+`stored` is for the classes of what the cache holds (the checked rules, the morph set, the
+profiles and plans): a compile with a warm cache reads them back with pickle, which calls no
+`__init__`, so theirs is made on first use, frozen or not.
 """
 from __future__ import annotations
 
 import dataclasses
 
+ORDER = ("__lt__", "__le__", "__gt__", "__ge__")
+
+
+def record(cls=None, /, **params):
+    """`@dataclass(**params)`, each method it writes made on its first call (a frozen
+    class's `__init__` at once)."""
+    return _made_on_use(cls, params, init_later=not params.get("frozen", False))
+
 
 def stored(cls=None, /, **params):
-    """`@dataclass(**params)`, its `__init__` the one dataclass makes, made on the first call."""
+    """`@record(**params)`, its `__init__` made on first use even when frozen."""
+    return _made_on_use(cls, params, init_later=True)
+
+
+def declared(cls) -> dict:
+    """The parameters a record was declared with (what dataclass would have been given)."""
+    return cls.__record__
+
+
+def _made_on_use(cls, params: dict, init_later: bool):
     def wrap(cls):
-        cls = dataclasses.dataclass(cls, init=False, **params)
-
-        def __init__(self, *args, **kwargs):
-            cls.__init__ = _made_init(cls, params.get("frozen", False))
-            cls.__init__(self, *args, **kwargs)
-
-        cls.__init__ = __init__
+        wanted = {"init": True, "repr": True, "eq": True, "order": False, "unsafe_hash": False, "frozen": False,
+                  **params}
+        if wanted["order"] and not wanted["eq"]:
+            raise ValueError("eq must be true if order is true")      # as dataclass says
+        own = vars(cls)
+        own_hash = "__hash__" in own and not (own["__hash__"] is None and "__eq__" in own)   # dataclass's test
+        cls = dataclasses.dataclass(cls, **{**wanted, "init": wanted["init"] and not init_later, "repr": False,
+                                            "eq": False, "order": False, "unsafe_hash": False})
+        later = {"__init__": wanted["init"] and init_later, "__repr__": wanted["repr"], "__eq__": wanted["eq"],
+                 **dict.fromkeys(ORDER, wanted["order"])}
+        if not own_hash:                    # dataclass's choice, when the class has none of its own
+            if wanted["unsafe_hash"] or wanted["eq"] and wanted["frozen"]:
+                later["__hash__"] = True
+            elif wanted["eq"]:
+                cls.__hash__ = None
+        for name, made in later.items():
+            if made and (name == "__hash__" or name not in vars(cls)):   # as dataclass, the class's own are kept
+                setattr(cls, name, _on_first_call(cls, name, wanted["frozen"]))
+        cls.__record__ = dict(params)
         return cls
     return wrap if cls is None else wrap(cls)
 
 
-def _made_init(cls, frozen: bool):
-    """dataclass's `__init__` for cls: that of a data class deriving from it that adds no
-    field, so it takes cls's fields, defaults, factories and `__post_init__`."""
-    like = type(cls.__name__, (cls,), {"__module__": cls.__module__, "__qualname__": cls.__qualname__})
-    return dataclasses.dataclass(like, eq=False, repr=False, frozen=frozen, match_args=False).__init__
+def _on_first_call(cls, name: str, frozen: bool):
+    def first(self, *args, **kwargs):
+        setattr(cls, name, _written(cls, name, frozen))
+        return getattr(cls, name)(self, *args, **kwargs)
+    first.__name__, first.__qualname__ = name, f"{cls.__qualname__}.{name}"
+    return first
+
+
+def _written(cls, name: str, frozen: bool):
+    """The method dataclass writes for cls: that of a data class deriving from it that adds no
+    field, so it has cls's fields, defaults, factories and `__post_init__`. (A twin without a
+    docstring would have dataclass make it one from its signature, 0.1 ms.)"""
+    like = type(cls.__name__, (cls,), {"__module__": cls.__module__, "__qualname__": cls.__qualname__,
+                                       "__doc__": cls.__doc__ or cls.__name__})
+    made = dataclasses.dataclass(like, init=name == "__init__", repr=name == "__repr__",
+                                 eq=name == "__eq__" or name in ORDER, order=name in ORDER,
+                                 unsafe_hash=name == "__hash__", frozen=frozen, match_args=False)
+    return vars(made)[name]

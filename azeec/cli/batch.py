@@ -19,12 +19,12 @@ import signal
 import sys
 import time
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import forget_reads, run_deep
 from azeec.base.output import cleanup
+from azeec.base.records import record
 from azeec.cli import report
 from azeec.cli.report import EXIT_INTERNAL
 
@@ -33,7 +33,7 @@ _STOP_WAIT_S = 5.0   # how long a worker may take to remove what it staged, once
 _GRACE_S = 0.5       # a worker gone: how long azeec's own signal handler may take to run first
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Done:
     """One job's outcome, as a worker hands it back."""
     index: int

@@ -9,16 +9,16 @@ input of the batch (E303). `-MD` adds OUT.d beside each output (out/x.glb: out/x
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 from azeec.base.diagnostics import codes as diag
 from azeec.base.diagnostics.render import shown
 from azeec.base.output import names_folder, output_path, refusal
+from azeec.base.records import record
 from azeec.cli.report import EXIT_USAGE, fail
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Plan:
     """One input's outputs."""
     input: Path

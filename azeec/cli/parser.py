@@ -154,7 +154,154 @@ def _port(text: str) -> int:
     return value
 
 
-COMMANDS = ("compile", "plot", "check", "avatar-check", "view", "rules", "morphs", "fmt")
+def _source_options(p):
+    p.add_argument("--notation", choices=("auto", "functional", "vertical"), default="auto",
+                   help="AZee notation of the input (default: detected)")
+    p.add_argument("--lexicon", action="append", type=Path, default=[], metavar="FILE",
+                   help="extra lexicon of signs and durations (TOML); may repeat")
+    p.add_argument("--rules", action="append", type=Path, default=[], metavar="FILE",
+                   help="extra AZee rule definitions (.azee, like templates/); may repeat")
+    p.add_argument("--rest", type=_non_negative, default=0.5, metavar="SECONDS",
+                   help="neutral face before, between and after utterances (default 0.5)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print errors only: no warnings, no summary")
+
+
+def _schedule_options(p):
+    p.add_argument("--link-gap", type=_non_negative, default=0.4, metavar="SECONDS",
+                   help="face blocks this close are linked apex to apex (default 0.4)")
+    p.add_argument("--combine", type=Path, metavar="TOML",
+                   help="combination policies instead of the built-in templates/combine.toml")
+    p.add_argument("--blinks", action="store_true",
+                   help="a natural blink between each two utterances (none during an eyes-closed rule)")
+
+
+def _profile_options(p):
+    p.add_argument("--profile", metavar="NAME", help="morph profile for the avatar's targets: azee, facs, "
+                   "arkit, vrm (default: detected for each mesh)")
+    p.add_argument("--profile-file", type=Path, metavar="TOML", help="your own morph profile (docs/avatars.md)")
+
+
+def _batch_options(p, verb):
+    p.add_argument("-j", "--jobs", type=_jobs, default=1, metavar="N",
+                   help=f"{verb} N files at once, each in a worker process (default 1: one after the other, in "
+                   "this process); 0 or auto: one per core. Diagnostics come out file by file, in the order "
+                   "the inputs were given")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="a progress bar on the standard error while several files are "
+                   f"{'compiled' if verb == 'compile' else 'checked'} (default: when it is a terminal)")
+
+
+def _compile_options(p):
+    p.add_argument("input", type=Path, nargs="+", help="one or more .azee files; each is compiled on its own, and "
+                   "one file's errors do not stop the others. @LIST: the files LIST names, one per line "
+                   "(or NUL-separated, as find -print0 writes)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("-o", "--output", metavar="OUT", help="output .glb, or .gltf for one JSON file with the "
+                       "buffer embedded; a folder (existing, or ending in /) gets <input name>.glb (default: "
+                       "beside the input). With several inputs only a folder")
+    where.add_argument("-d", "--output-dir", type=Path, metavar="DIR", help="write each output into the existing "
+                       "folder DIR: <input name>.glb (the same as -o DIR/)")
+    p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
+                   help="linear (default): LINEAR keys placed where the curves need them, within 5e-4 of the "
+                   "scheduled weights, which every glTF importer plays as written; cubic: CUBICSPLINE keys, "
+                   "exact for cubic eases and fewer, for players known to honour their tangents (Blender's "
+                   "importer does not)")
+    p.add_argument("--sample", type=_positive, metavar="FPS",
+                   help="LINEAR keys at a fixed frame rate instead (not within 5e-4 between frames)")
+    p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
+                   "the built-in bust")
+    _profile_options(p)
+    p.add_argument("--name", type=_text, default="utterance",
+                   help="animation name in the file (default: utterance)")
+    p.add_argument("--emit-score", metavar="JSON",
+                   help="also write the timed blocks and every morph's keys, traced to their rules (a folder gets "
+                   "<input name>.score.json; with several inputs only a folder)")
+    deps = p.add_mutually_exclusive_group()
+    deps.add_argument("--depfile", metavar="FILE", help="also write a Make rule: the outputs depend on every file "
+                      "the compile read (the input, --rules, --lexicon, --combine, --avatar and its buffers, "
+                      "--profile-file); with several inputs, one rule per input in FILE")
+    deps.add_argument("-MD", dest="md", action="store_true", help="also write that rule beside each output, "
+                      "as OUT.d (out/x.glb: out/x.d), as gcc -MD does")
+    _batch_options(p, "compile")
+    _schedule_options(p)
+    _source_options(p)
+
+
+def _plot_options(p):
+    p.add_argument("input", type=Path)
+    p.add_argument("-o", "--output", metavar="OUT", help="output .png; a folder (existing, or ending in /) gets "
+                   "<input name>.png (default: beside the input)")
+    _schedule_options(p)
+    _source_options(p)
+
+
+def _check_options(p):
+    p.add_argument("inputs", type=Path, nargs="+", help="one or more .azee files, or @LIST: the files LIST "
+                   "names, one per line (or NUL-separated)")
+    _batch_options(p, "check")
+    _schedule_options(p)
+    _source_options(p)
+
+
+def _avatar_check_options(p):
+    p.add_argument("avatar", type=Path, help=".glb or .gltf")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    _profile_options(p)
+
+
+def _view_options(p):
+    p.add_argument("input", type=Path)
+    p.add_argument("--port", type=_port, default=None, metavar="P",
+                   help="port on 127.0.0.1 (default 8130; 0 picks a free one)")
+    p.add_argument("--static", metavar="OUT.html",
+                   help="write one self-contained page (animation and score inside) instead of serving; a folder "
+                   "(existing, or ending in /) gets <input name>.html")
+    p.add_argument("--open", action="store_true", help="open the page in the default browser")
+    p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
+                   help="the keys, as compile: linear (default) or cubic (CUBICSPLINE)")
+    p.add_argument("--sample", type=_positive, metavar="FPS", help="LINEAR keys resampled at FPS, as compile")
+    p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
+                   "the built-in bust")
+    _profile_options(p)
+    p.add_argument("--name", default="utterance", help="animation name in the file (default: utterance)")
+    _schedule_options(p)
+    _source_options(p)
+
+
+def _rules_options(p):
+    p.add_argument("--check", action="store_true", help="check every rule (the built-in ones and --rules files), "
+                   "used or not, and report what is wrong; exit 1 on errors")
+    p.add_argument("--rules", action="append", type=Path, default=[], metavar="FILE",
+                   help="extra AZee rule definitions (.azee); may repeat")
+    p.add_argument("--lexicon", action="append", type=Path, default=[], metavar="FILE",
+                   help="extra lexicon of signs and durations (TOML); may repeat")
+    p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
+
+
+def _fmt_options(p):
+    p.add_argument("input", type=Path)
+    p.add_argument("--to", choices=("vertical", "functional"), required=True, help="the notation to print")
+    p.add_argument("--notation", choices=("auto", "functional", "vertical"), default="auto",
+                   help="AZee notation of the input (default: detected)")
+    p.add_argument("-o", "--output", metavar="OUT", help="write here instead of the standard output; a folder "
+                   "(existing, or ending in /) gets <input name>.azee")
+
+
+COMMANDS = {   # name: (add_parser's arguments, what adds the command's own options)
+    "compile": (dict(help="compile .azee files to .glb animations"), _compile_options),
+    "plot": (dict(help="draw each active morph's weight over time, with the blocks under it (needs matplotlib)"),
+             _plot_options),
+    "check": (dict(help="report diagnostics only"), _check_options),
+    "avatar-check": (dict(help="which AZee morphs an avatar shows exactly, approximately or not"),
+                     _avatar_check_options),
+    "view": (dict(help="play the animation in a local page, with its score under it; reloads on save",
+                  description="Compile, then serve a page on 127.0.0.1 that plays the animation on the "
+                  "avatar with its score's blocks and curves under it, and recompiles whenever the input or "
+                  "a file it depends on is saved. Ctrl-C stops it."), _view_options),
+    "rules": (dict(help="list the rules, their parameters and what they do"), _rules_options),
+    "morphs": (dict(help="list the morph set"), None),
+    "fmt": (dict(help="print an .azee file in the vertical or functional notation"), _fmt_options),
+}
 
 
 def build_parser(argv: list[str] = ()) -> argparse.ArgumentParser:
@@ -166,149 +313,16 @@ def build_parser(argv: list[str] = ()) -> argparse.ArgumentParser:
         "facial animation.", epilog=EPILOG, formatter_class=Formatter)
     parser.add_argument("--version", action="version", version=f"azeec {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-
-    def source_options(p):
-        p.add_argument("--notation", choices=("auto", "functional", "vertical"), default="auto",
-                       help="AZee notation of the input (default: detected)")
-        p.add_argument("--lexicon", action="append", type=Path, default=[], metavar="FILE",
-                       help="extra lexicon of signs and durations (TOML); may repeat")
-        p.add_argument("--rules", action="append", type=Path, default=[], metavar="FILE",
-                       help="extra AZee rule definitions (.azee, like templates/); may repeat")
-        p.add_argument("--rest", type=_non_negative, default=0.5, metavar="SECONDS",
-                       help="neutral face before, between and after utterances (default 0.5)")
-        p.add_argument("-q", "--quiet", action="store_true", help="print errors only: no warnings, no summary")
-
-    def schedule_options(p):
-        p.add_argument("--link-gap", type=_non_negative, default=0.4, metavar="SECONDS",
-                       help="face blocks this close are linked apex to apex (default 0.4)")
-        p.add_argument("--combine", type=Path, metavar="TOML",
-                       help="combination policies instead of the built-in templates/combine.toml")
-        p.add_argument("--blinks", action="store_true",
-                       help="a natural blink between each two utterances (none during an eyes-closed rule)")
-
-    def profile_options(p):
-        p.add_argument("--profile", metavar="NAME", help="morph profile for the avatar's targets: azee, facs, "
-                       "arkit, vrm (default: detected for each mesh)")
-        p.add_argument("--profile-file", type=Path, metavar="TOML", help="your own morph profile (docs/avatars.md)")
-
-    def batch_options(p, verb):
-        p.add_argument("-j", "--jobs", type=_jobs, default=1, metavar="N",
-                       help=f"{verb} N files at once, each in a worker process (default 1: one after the other, in "
-                       "this process); 0 or auto: one per core. Diagnostics come out file by file, in the order "
-                       "the inputs were given")
-        p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                       help="a progress bar on the standard error while several files are "
-                       f"{'compiled' if verb == 'compile' else 'checked'} (default: when it is a terminal)")
-
-    def command(name, **kw):
+    for name, (about, options) in COMMANDS.items():
         if only not in (None, name):
-            return None
-        epilog = BATCH_EPILOG if name in ("compile", "check") else EPILOG
-        p = sub.add_parser(name, epilog=epilog, formatter_class=Formatter, **kw)
+            continue
+        p = sub.add_parser(name, epilog=BATCH_EPILOG if name in ("compile", "check") else EPILOG,
+                           formatter_class=Formatter, **about)
         p.add_argument("--diagnostics", choices=FORMATS, default="text",
                        help="text (default): as a compiler prints them; json: one JSON object per line on the "
                        "standard error (docs/diagnostics.md)")
-        return p
-
-    p = command("compile", help="compile .azee files to .glb animations")
-    if p is not None:
-        p.add_argument("input", type=Path, nargs="+", help="one or more .azee files; each is compiled on its own, and "
-                       "one file's errors do not stop the others. @LIST: the files LIST names, one per line "
-                       "(or NUL-separated, as find -print0 writes)")
-        where = p.add_mutually_exclusive_group()
-        where.add_argument("-o", "--output", metavar="OUT", help="output .glb, or .gltf for one JSON file with the "
-                           "buffer embedded; a folder (existing, or ending in /) gets <input name>.glb (default: "
-                           "beside the input). With several inputs only a folder")
-        where.add_argument("-d", "--output-dir", type=Path, metavar="DIR", help="write each output into the existing "
-                           "folder DIR: <input name>.glb (the same as -o DIR/)")
-        p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
-                       help="linear (default): LINEAR keys placed where the curves need them, within 5e-4 of the "
-                       "scheduled weights, which every glTF importer plays as written; cubic: CUBICSPLINE keys, "
-                       "exact for cubic eases and fewer, for players known to honour their tangents (Blender's "
-                       "importer does not)")
-        p.add_argument("--sample", type=_positive, metavar="FPS",
-                       help="LINEAR keys at a fixed frame rate instead (not within 5e-4 between frames)")
-        p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
-                       "the built-in bust")
-        profile_options(p)
-        p.add_argument("--name", type=_text, default="utterance",
-                       help="animation name in the file (default: utterance)")
-        p.add_argument("--emit-score", metavar="JSON",
-                       help="also write the timed blocks and every morph's keys, traced to their rules (a folder gets "
-                       "<input name>.score.json; with several inputs only a folder)")
-        deps = p.add_mutually_exclusive_group()
-        deps.add_argument("--depfile", metavar="FILE", help="also write a Make rule: the outputs depend on every file "
-                          "the compile read (the input, --rules, --lexicon, --combine, --avatar and its buffers, "
-                          "--profile-file); with several inputs, one rule per input in FILE")
-        deps.add_argument("-MD", dest="md", action="store_true", help="also write that rule beside each output, "
-                          "as OUT.d (out/x.glb: out/x.d), as gcc -MD does")
-        batch_options(p, "compile")
-        schedule_options(p)
-        source_options(p)
-
-    p = command("plot", help="draw each active morph's weight over time, with the blocks under it (needs matplotlib)")
-    if p is not None:
-        p.add_argument("input", type=Path)
-        p.add_argument("-o", "--output", metavar="OUT", help="output .png; a folder (existing, or ending in /) gets "
-                       "<input name>.png (default: beside the input)")
-        schedule_options(p)
-        source_options(p)
-
-    p = command("check", help="report diagnostics only")
-    if p is not None:
-        p.add_argument("inputs", type=Path, nargs="+", help="one or more .azee files, or @LIST: the files LIST "
-                       "names, one per line (or NUL-separated)")
-        batch_options(p, "check")
-        schedule_options(p)
-        source_options(p)
-
-    p = command("avatar-check", help="which AZee morphs an avatar shows exactly, approximately or not")
-    if p is not None:
-        p.add_argument("avatar", type=Path, help=".glb or .gltf")
-        p.add_argument("--json", action="store_true", help="machine-readable output")
-        profile_options(p)
-
-    p = command("view", help="play the animation in a local page, with its score under it; reloads on save",
-                       description="Compile, then serve a page on 127.0.0.1 that plays the animation on the "
-                       "avatar with its score's blocks and curves under it, and recompiles whenever the input or "
-                       "a file it depends on is saved. Ctrl-C stops it.")
-    if p is not None:
-        p.add_argument("input", type=Path)
-        p.add_argument("--port", type=_port, default=None, metavar="P",
-                       help="port on 127.0.0.1 (default 8130; 0 picks a free one)")
-        p.add_argument("--static", metavar="OUT.html",
-                       help="write one self-contained page (animation and score inside) instead of serving; a folder "
-                       "(existing, or ending in /) gets <input name>.html")
-        p.add_argument("--open", action="store_true", help="open the page in the default browser")
-        p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
-                       help="the keys, as compile: linear (default) or cubic (CUBICSPLINE)")
-        p.add_argument("--sample", type=_positive, metavar="FPS", help="LINEAR keys resampled at FPS, as compile")
-        p.add_argument("--avatar", type=Path, metavar="GLB", help="drive this avatar (.glb or .gltf) instead of "
-                       "the built-in bust")
-        profile_options(p)
-        p.add_argument("--name", default="utterance", help="animation name in the file (default: utterance)")
-        schedule_options(p)
-        source_options(p)
-
-    p = command("rules", help="list the rules, their parameters and what they do")
-    if p is not None:
-        p.add_argument("--check", action="store_true", help="check every rule (the built-in ones and --rules files), "
-                       "used or not, and report what is wrong; exit 1 on errors")
-        p.add_argument("--rules", action="append", type=Path, default=[], metavar="FILE",
-                       help="extra AZee rule definitions (.azee); may repeat")
-        p.add_argument("--lexicon", action="append", type=Path, default=[], metavar="FILE",
-                       help="extra lexicon of signs and durations (TOML); may repeat")
-        p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
-    command("morphs", help="list the morph set")
-
-    p = command("fmt", help="print an .azee file in the vertical or functional notation")
-    if p is not None:
-        p.add_argument("input", type=Path)
-        p.add_argument("--to", choices=("vertical", "functional"), required=True, help="the notation to print")
-        p.add_argument("--notation", choices=("auto", "functional", "vertical"), default="auto",
-                       help="AZee notation of the input (default: detected)")
-        p.add_argument("-o", "--output", metavar="OUT", help="write here instead of the standard output; a folder "
-                       "(existing, or ending in /) gets <input name>.azee")
+        if options is not None:
+            options(p)
     return parser
 
 

@@ -7,11 +7,12 @@ import contextlib
 import json
 import os
 import sys
-from dataclasses import dataclass, field
+from dataclasses import field
 
 from azeec.base.diagnostics import Diagnostic, Severity, Sources
 from azeec.base.diagnostics import codes as diag
 from azeec.base.diagnostics.render import as_json, render, shown
+from azeec.base.records import record
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE, EXIT_OUTPUT, EXIT_INTERNAL = 0, 1, 2, 3, 70
 WORST_FIRST = (EXIT_INTERNAL, EXIT_OUTPUT, EXIT_USAGE, EXIT_INPUT, EXIT_OK)   # a batch exits with the worst
@@ -19,7 +20,7 @@ WORST_FIRST = (EXIT_INTERNAL, EXIT_OUTPUT, EXIT_USAGE, EXIT_INPUT, EXIT_OK)   # 
 _format = {"json": False}
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Held:
     """One file's output in a batch: its standard error and output lines, and its counts."""
     input: str

@@ -2,10 +2,8 @@
 on in the score's blocks: morph weights, carried manual constraints, motion settings."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from azeec.base.diagnostics import Span
-from azeec.base.records import stored
+from azeec.base.records import record, stored
 
 
 @stored(frozen=True, repr=False)
@@ -31,7 +29,7 @@ class ManualConstraint:
                 "at": str(self.span)}
 
 
-@dataclass(frozen=True, repr=False)
+@record(frozen=True, repr=False)
 class Motion:
     """How a face block moves: a motion template and its phase lengths."""
     template: str = "default"

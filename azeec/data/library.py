@@ -8,11 +8,14 @@ once, when it loads (checker.py), used or not.
 from __future__ import annotations
 
 import copy
+import pickle
+from collections.abc import Iterator, Mapping
 from dataclasses import field, replace
 from pathlib import Path
 
 from azeec.base import cache
 from azeec.base.limits import read_text
+from azeec.base.records import stored
 from azeec.data import nodes as n
 from azeec.language import syntax as ast
 from azeec.data.checker import DEFAULT_SIGN_DURATION, POINT_PARAMETERS, Checker
@@ -26,7 +29,6 @@ from azeec.data.tomlfile import key_span, line_of, parse_toml, unknown_keys
 from azeec.language.parse import parse_definitions
 from azeec.language.syntax import NATIVE_OPERATORS
 from azeec.base.resources import data, data_files
-from azeec.base.records import stored
 
 __all__ = ["DEFAULT_SIGN_DURATION", "Library", "Rule", "Sign", "load_library"]
 
@@ -43,7 +45,7 @@ class Sign:
 @stored(eq=False, repr=False)
 class Library:
     """Everything a compile is given to expand: rules, signs, motions, policies."""
-    rules: dict[str, Rule] = field(default_factory=dict)
+    rules: Mapping[str, Rule] = field(default_factory=dict)   # the cached built-in ones: Rules
     signs: dict[str, Sign] = field(default_factory=dict)
     folded: dict[str, str] = field(default_factory=dict)    # fold(gloss) -> gloss
     atoms: dict[str, str] = field(default_factory=dict)     # atom (nb-5) -> gloss (five)
@@ -60,6 +62,40 @@ class Library:
             gloss = self.folded.get(fold(name))
             found = self.signs.get(gloss) if gloss is not None else None
         return found
+
+
+class Rules(Mapping[str, Rule]):
+    """The built-in rules as the cache holds them: each its own pickle, read back when first
+    asked for. A compile asks for a few of the 43; reading them all was 1.9 ms of every start
+    (of the library's 2.3 ms). Their pickles are inside the library's entry, tagged with it."""
+
+    def __init__(self, rules: dict[str, Rule]):
+        self._names = tuple(rules)
+        self._read = dict(rules)
+        self._pickled: dict[str, bytes] = {}
+
+    def __getitem__(self, name: str) -> Rule:
+        rule = self._read.get(name)
+        if rule is None:        # two threads reading one rule at once keep the first one read
+            rule = self._read.setdefault(name, pickle.loads(self._pickled[name]))
+        return rule
+
+    def __contains__(self, name) -> bool:
+        return name in self._read or name in self._pickled
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __getstate__(self):
+        return self._names, {name: self._pickled.get(name) or pickle.dumps(self._read[name], pickle.HIGHEST_PROTOCOL)
+                             for name in self._names}
+
+    def __setstate__(self, state):
+        self._names, self._pickled = state
+        self._read = {}
 
 
 def load_library(extra_lexicons: list[Path] = (), extra_rules: list[Path] = ()) -> Library:
@@ -129,7 +165,7 @@ def builtin_library() -> Library:
 
 
 def _without_trees(lib: Library) -> Library:
-    lib.rules = {name: replace(rule, definition=None) for name, rule in lib.rules.items()}
+    lib.rules = Rules({name: replace(rule, definition=None) for name, rule in lib.rules.items()})
     return lib
 
 

@@ -10,8 +10,8 @@ from dataclasses import field
 from azeec.base import cache
 from azeec.base.diagnostics import CompileError, Span
 from azeec.base.diagnostics import codes as diag
-from azeec.base.resources import data
 from azeec.base.records import stored
+from azeec.base.resources import data
 from azeec.data.suggestions import nearest
 from azeec.data.tomlfile import loads
 

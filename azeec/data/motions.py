@@ -7,17 +7,18 @@ its default here, in one place.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import fields
 
 from azeec.base.diagnostics import CompileError, Span
 from azeec.base.diagnostics import codes as diag
+from azeec.base.records import stored
 from azeec.data.tomlfile import line_of, parse_toml, unknown_keys
 
 KINDS = ("envelope", "bell", "oscillate", "alternate")
 EASES = ("linear", "cubic", "sine", "quintic")
 
 
-@dataclass(frozen=True, repr=False)
+@stored(frozen=True, repr=False)
 class MotionTemplate:
     """How a face block's morphs move; every field defaults as the file's comment says."""
     kind: str = "envelope"     # envelope | bell | oscillate | alternate

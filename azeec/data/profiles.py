@@ -20,10 +20,10 @@ from azeec.base import cache
 from azeec.base.diagnostics import CompileError
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_GAIN, MAX_PROFILE_BYTES, read_text
+from azeec.base.records import stored
 from azeec.data.tomlfile import loads, unknown_keys
 from azeec.data.morphset import MorphSet, load_morphset
 from azeec.base.resources import data
-from azeec.base.records import stored
 
 EXACT, APPROX, MISSING = "exact", "approx", "missing"
 KINDS = ("identity", "facs", "table")

@@ -12,12 +12,13 @@ own file, is not checked again at each start (2.9 ms of a one-sign compile).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
 
 from azeec.base import limits
 from azeec.base.diagnostics import CompileError
 from azeec.base.diagnostics import codes as diag
+from azeec.base.records import record
 from azeec.base.resources import data
 from azeec.data.profiles import fold
 from azeec.gltf import container, safety
@@ -25,7 +26,7 @@ from azeec.gltf import container, safety
 BUILTIN = "makehuman-bust.glb"
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class MorphTarget:
     """A node whose mesh has morph targets, and the targets' names in order."""
     node: int
@@ -33,7 +34,7 @@ class MorphTarget:
     names: tuple[str, ...]
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@record(frozen=True, eq=False, repr=False)
 class Avatar:
     """What the gltf stage hands export: the avatar's Document (as its two fields) and the
     morph targets and VRM expressions found in it."""

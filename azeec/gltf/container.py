@@ -17,7 +17,6 @@ import math
 import os
 import posixpath
 import struct
-from dataclasses import dataclass
 from pathlib import PurePosixPath
 from urllib.parse import unquote
 
@@ -26,6 +25,7 @@ import numpy as np
 from azeec.base import limits
 from azeec.base.diagnostics import CompileError, Diagnostic
 from azeec.base.diagnostics import codes as diag
+from azeec.base.records import record
 
 GLB_MAGIC, GLB_VERSION, JSON_CHUNK, BIN_CHUNK = b"glTF", 2, 0x4E4F534A, 0x004E4942
 ALIGN = 16          # each gathered buffer and image starts on a 16-byte boundary
@@ -39,7 +39,7 @@ MIME_BY_SUFFIX = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpe
 URI_HINT = "keep buffers and images next to the .gltf, or pack it as a .glb"
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Document:
     """A glTF document as its file holds it: the JSON (every property kept, unknown ones
     too) with all buffers and images gathered into buffer 0, and that buffer's bytes."""

@@ -15,13 +15,13 @@ from __future__ import annotations
 import base64
 import functools
 import json
-from dataclasses import dataclass
 
 import numpy as np
 
 from azeec import __version__
 from azeec.base.diagnostics import CompileError, Diagnostic
 from azeec.base.diagnostics import codes as diag
+from azeec.base.records import record
 from azeec.data.plan import plan as make_plan
 from azeec.data.profiles import MISSING
 from azeec.gltf.avatar import Avatar, MorphTarget
@@ -32,7 +32,7 @@ from azeec.pipeline.tracks import at_rest
 GENERATOR = f"azeec {__version__}"
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Binding:
     """Which output column drives which morph target of a node (with a gain)."""
     target: MorphTarget
@@ -104,13 +104,14 @@ def driven(binding: Binding, keyframes: Keyframes, parts: tuple[str, ...] = ("va
         tracks = []
         for row, gain in columns:
             track = keyframes.tracks[row]
-            lo, hi = (0, len(track.at)) if keys is None else np.searchsorted(track.at, (keys.start, keys.stop))
+            lo, hi = (0, len(track)) if keys is None else track.entries(keys.start, keys.stop)
             tracks.append((track, slice(lo, hi), gain))
+        ats = [track.keys(mine.start, mine.stop) for track, mine, _ in tracks]
         if len(tracks) == 1:
-            at, where = tracks[0][0].at[tracks[0][1]], [slice(None)]
+            at, where = ats[0], [slice(None)]
         else:
-            at = np.unique(np.concatenate([track.at[mine] for track, mine, _ in tracks]))
-            where = [np.searchsorted(at, track.at[mine]) for track, mine, _ in tracks]
+            at = np.unique(np.concatenate(ats))
+            where = [np.searchsorted(at, mine) for mine in ats]
         sums = []
         for part in parts:
             total = np.zeros(len(at), dtype=np.float64)
@@ -125,7 +126,7 @@ def driven(binding: Binding, keyframes: Keyframes, parts: tuple[str, ...] = ("va
 def overflow_warnings(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding]) -> list[Diagnostic]:
     """W302: a target driven by several morphs whose summed weight passes 1 at a key."""
     found = []
-    peaks = [float(np.abs(keys.values).max()) if len(keys.at) else 0.0 for keys in keyframes.tracks]
+    peaks = [float(np.abs(keys.values).max()) if len(keys) else 0.0 for keys in keyframes.tracks]
     for b in bindings:
         bound: dict[int, float] = {}
         for row, index, gain in b.columns:
@@ -193,7 +194,7 @@ def export_file(avatar: Avatar, keyframes: Keyframes, bindings: list[Binding], n
         return len(accessors) - 1
 
     limit = DEFER_ENTRIES if defer_entries is None else defer_entries
-    defer = sum(len(t.at) for t in keyframes.tracks) * len(keyframes.parts) > limit
+    defer = sum(len(t) for t in keyframes.tracks) * len(keyframes.parts) > limit
     times = _finite(keyframes.times.astype(np.float32), "a key time")
     time_accessor = add_accessor(bufferView=add_view(times), componentType=FLOAT, count=len(times),
                                  type="SCALAR", min=[float(times.min())], max=[float(times.max())]) \

@@ -2,10 +2,10 @@
 written above, or the one on its line), so `azeec fmt` keeps it there in either notation."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from azeec.base.records import record
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Comment:
     """A `#` comment and where it is written."""
     line: int

@@ -12,10 +12,11 @@ notations cannot drift apart.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field, fields
+from dataclasses import field, fields
 
 from azeec.base.diagnostics import CompileError, Span
 from azeec.base.diagnostics import codes as diag
+from azeec.base.records import record
 
 
 def _by_fields(node):
@@ -24,7 +25,7 @@ def _by_fields(node):
     return type(node), tuple(getattr(node, f.name) for f in fields(node))
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Node:
     """Every syntax node knows where it was written, for diagnostics. Nodes have slots: a
     file of 100,000 rule applications makes half a million of them."""
@@ -33,32 +34,32 @@ class Node:
     __reduce__ = _by_fields
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Number(Node):
     """A number, with its text as written (fmt prints it back unchanged)."""
     value: float
     text: str
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class String(Node):
     """A string literal, `"..."`."""
     value: str
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Symbol(Node):
     """A quoted name, `'smile`: a morph id, a block label, a parameter, a spec."""
     name: str
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Ref(Node):
     """`^name`: a parameter of the enclosing rule or a named signing-space point."""
     name: str
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Bone(Node):
     """`!index L 2`, `!index(L, 2)`: a skeleton bone with its side and phalanx
     (manual articulation; carried, not animated)."""
@@ -66,20 +67,20 @@ class Bone(Node):
     args: tuple["Arg", ...] = ()
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Site(Node):
     """`@FH`, `@I_TIP(s)`: a body site, with its side (carried, not animated)."""
     name: str
     args: tuple["Arg", ...] = ()
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Atom(Node):
     """`.nb-5`: a dotted atom."""
     name: str
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Arg:
     """One argument: positional when `name` is None."""
     name: str | None
@@ -89,7 +90,7 @@ class Arg:
     __reduce__ = _by_fields
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Apply(Node):
     """A rule, sign or native operator applied to its arguments. `span` is the name;
     `closes_at` (line, column) is just past the closing parenthesis, when written."""
@@ -101,7 +102,7 @@ class Apply(Node):
 Expr = Number | String | Symbol | Ref | Bone | Site | Atom | Apply
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Definition:
     """`name` followed by `azop ...` in a template file."""
     name: str
@@ -112,7 +113,7 @@ class Definition:
     __reduce__ = _by_fields
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Module:
     """A parsed file: its top-level utterances (or definitions, for templates)."""
     file: str

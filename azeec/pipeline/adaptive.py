@@ -10,10 +10,9 @@ every interval at once.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from azeec.base.records import record
 from azeec.pipeline.bends import CELLS, bending, cubic_peak, kinks
 from azeec.pipeline.curves import ranges
 from azeec.pipeline.schedule import Timeline
@@ -51,11 +50,11 @@ def linear_keys(timeline: Timeline, tolerance: float = LINEAR_TOLERANCE, release
         knots = curve.knots()
         parts += [np.asarray(knots, dtype=float), np.asarray(kinks(curve, knots), dtype=float)]
     edges = _f32_times(np.concatenate(parts))
-    keys = [edges]
+    keys = [edges.astype(np.float32)]       # as the file stores them: half the memory until the tracks
     carry: list[float] = []        # per round: where _spread's running sum of mass got to
     a, b = edges[:-1], edges[1:]
     for w in range(0, len(a), WINDOW):
-        keys += _window_keys(curves, a[w:w + WINDOW], b[w:w + WINDOW], tolerance, carry)
+        keys += [k.astype(np.float32) for k in _window_keys(curves, a[w:w + WINDOW], b[w:w + WINDOW], tolerance, carry)]
     t = _f32_times(np.concatenate(keys))
     del keys, parts, edges, a, b        # not held while the tracks are made
     return linear_on(timeline, t, release)
@@ -97,8 +96,10 @@ def _window_keys(curves, a: np.ndarray, b: np.ndarray, tolerance: float, carry: 
 
 def _f32_times(t: np.ndarray) -> np.ndarray:
     """Sorted distinct times as the file stores them (float32), held in float64: sorted as
-    float32 (the same order), a quarter of the work arrays at 100,000 applications."""
-    t = np.asarray(t, dtype=float).astype(np.float32)
+    float32 (the same order), a quarter of the work arrays at 100,000 applications. A float32
+    t is sorted in place."""
+    t = np.asarray(t)
+    t = t if t.dtype == np.float32 else t.astype(np.float32)
     t.sort()
     if len(t) > 1:
         t = t[np.concatenate(([True], t[1:] != t[:-1]))]
@@ -148,7 +149,7 @@ class _Bent:
         self.first = np.searchsorted(self.rows, np.arange(intervals + 1))      # interval i's: first[i]:first[i + 1]
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class _Segments:
     """The keys of the intervals _worst_segments checks, on their grid, and the segments between."""
     cell: np.ndarray        # per key: the grid cell it is in (the last cell for the interval's end)

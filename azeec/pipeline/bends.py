@@ -8,10 +8,10 @@ starts or ends), and, under max and priority, where one contribution overtakes a
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
+from azeec.base.records import record
 from azeec.pipeline.corrective import CorrectiveCurve
 from azeec.pipeline.curves import MorphCurve
 from azeec.pipeline.ramps import back_in_order, in_order
@@ -169,7 +169,7 @@ def _bisect(f, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return 0.5 * (lo + hi)
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Bend:
     """Where one curve bends: the intervals (rows), its f'' at each grid point there
     (signed, per second squared), and how far f'' may stray from the lines between grid

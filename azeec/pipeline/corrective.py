@@ -2,15 +2,15 @@
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
 
 import numpy as np
 
-from azeec.pipeline.curves import MorphCurve, moving_ramps, release
+from azeec.base.records import record
+from azeec.pipeline.curves import MorphCurve, moving_ramps, release, runs_of
 from azeec.pipeline.ramps import Contribution, Contributions, back_in_order, in_order, sorted_unique
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class CorrectiveCurve:
     """A combination shape's weight: the product of its AUs' final (combined, clamped)
     curves, as FACS-based rigs drive correctives (docs/avatar.md). It offers a
@@ -80,6 +80,10 @@ class CorrectiveCurve:
             also[f.support_at(t)] = True
             at = at[also[at]]
         return at
+
+    def support_runs(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """support_at's indices as runs (curves.runs_of): the factors' supports meet anywhere."""
+        return runs_of(self.support_at(t))
 
     def frames_under_way(self, fps: float) -> int:
         """At most its scarcest factor's frames: the product is under way only where all are."""

@@ -11,17 +11,18 @@ the work that cannot matter.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
 
 import numpy as np
 
+from azeec.base.records import record
 from azeec.pipeline.combine import InForce, Pool
 from azeec.pipeline.ramps import EASE_CODES, POLYNOMIAL_EASES, Contributions, back_in_order, in_order, sorted_unique
 from azeec.pipeline.tolerances import EPS, MARGIN, ROUNDING
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class MorphCurve:
+    """A morph's weight over time: its contributions, net of its antagonist's, clamped to its range."""
     morph: str
     own: Contributions          # (Contribution objects are taken too, and stored as columns)
     antagonist: str | None = None
@@ -104,10 +105,14 @@ class MorphCurve:
         """The indices of the sorted times t that `support` holds, increasing: made from the
         stretches' index ranges, so a curve under way on a small part of a long animation
         costs that part."""
+        return run_members(*self.support_runs(t))
+
+    def support_runs(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """support_at's indices as runs of consecutive ones (curves.runs), not made one by one."""
         starts, ends = self._stretches
         lo = np.searchsorted(t, starts - MARGIN, "left")
         hi = np.searchsorted(t, ends + MARGIN, "right")
-        return ranges(lo, hi)
+        return runs(lo, hi)
 
     def frames_under_way(self, fps: float) -> int:
         """How many frames at `fps` support_at would hold (to within one a stretch: the
@@ -227,17 +232,55 @@ def moving_ramps(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return spans[:, 0].copy(), np.maximum.accumulate(spans[:, 1]) if len(spans) else spans[:, 1].copy()
 
 
-def ranges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """The integers in the union of [lo, hi) (lo increasing), increasing, as int32 (key
-    indices, far below 2^31: half the memory of a long curve's)."""
+def runs(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The union of the integer ranges [lo, hi) (lo increasing), as runs of consecutive
+    integers: each run's first (int32: key indices, far below 2^31) and where each run's
+    integers start in the union, then how many there are (int64)."""
     keep = hi > lo
     lo, hi = lo[keep], np.maximum.accumulate(hi[keep]) if keep.any() else hi[keep]
     if not len(lo):
-        return np.zeros(0, dtype=np.int32)
+        return np.zeros(0, dtype=np.int32), np.zeros(1, dtype=np.int64)
     new = np.concatenate(([True], lo[1:] > hi[:-1]))            # a range not joined to those before
     last = np.concatenate((new[1:], [True]))
     lo, hi = lo[new].astype(np.int32), hi[last].astype(np.int32)
-    n = hi - lo
-    return np.repeat(lo - np.concatenate(([0], np.cumsum(n)[:-1])).astype(np.int32), n) + \
-        np.arange(int(n.sum()), dtype=np.int32)
+    return lo, np.concatenate(([0], np.cumsum(hi - lo, dtype=np.int64)))
 
+
+def runs_of(at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The increasing (distinct) integers `at` as runs (those of `runs`)."""
+    at = np.asarray(at)
+    n = len(at)
+    if not n:
+        return np.zeros(0, dtype=np.int32), np.zeros(1, dtype=np.int64)
+    first = int(at[0])
+    if int(at[-1]) - first == n - 1:            # one run (they increase)
+        return np.array([first], dtype=np.int32), np.array([0, n], dtype=np.int64)
+    starts = ((at[1:] - at[:-1]) != 1).nonzero()[0] + 1                   # where a run starts, after the first
+    firsts = np.empty(len(starts) + 1, dtype=np.int32)
+    firsts[0], firsts[1:] = first, at[starts]
+    offsets = np.empty(len(starts) + 2, dtype=np.int64)
+    offsets[0], offsets[1:-1], offsets[-1] = 0, starts, n
+    return firsts, offsets
+
+
+def run_members(firsts: np.ndarray, offsets: np.ndarray, lo: int = 0, hi: int | None = None) -> np.ndarray:
+    """The integers of runs (those of `runs`) from the lo-th to the hi-th, increasing (int32)."""
+    hi = int(offsets[-1]) if hi is None else hi
+    if hi <= lo:
+        return np.zeros(0, dtype=np.int32)
+    if len(firsts) == 1:
+        return np.arange(int(firsts[0]) + lo, int(firsts[0]) + hi, dtype=np.int32)
+    if lo == 0 and hi == offsets[-1]:           # all of them
+        r0, r1, counts = 0, len(firsts), offsets[1:] - offsets[:-1]
+    else:
+        r0 = int(offsets.searchsorted(lo, "right")) - 1
+        r1 = int(offsets.searchsorted(hi, "left"))       # runs r0 .. r1 - 1 hold them
+        counts = np.minimum(offsets[r0 + 1:r1 + 1], hi) - np.maximum(offsets[r0:r1], lo)
+    base = (firsts[r0:r1] - offsets[r0:r1] + lo).astype(np.int32)     # each integer less its place from lo
+    return base.repeat(counts) + np.arange(hi - lo, dtype=np.int32)
+
+
+def ranges(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The integers in the union of [lo, hi) (lo increasing), increasing, as int32 (key
+    indices, far below 2^31: half the memory of a long curve's)."""
+    return run_members(*runs(lo, hi))

@@ -3,10 +3,9 @@ a glTF joint plays, placed until the rotation a viewer interpolates between two 
 (spherical or normalised linear: importers differ) stays close to the curves."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from azeec.base.records import record
 from azeec.pipeline.curves import MorphCurve
 from azeec.pipeline.joints import AXES, angle_between, load_joints, quaternion_parts, quaternions, sin_cos
 from azeec.pipeline.keys import MAX_DEPTH, MIDDLE, PROBES, ROTATION_TOLERANCE, KeyOptions, changing
@@ -15,8 +14,10 @@ from azeec.pipeline.schedule import Timeline
 
 CHUNK = 1 << 12     # intervals checked at once: the work arrays stay in cache
 DOT_MARGIN = 1e-9   # a cosine this far from the threshold decides without strays
+FEW = 256           # intervals below which a look at the middle first saves less than it costs
 
-@dataclass(eq=False, repr=False)
+
+@record(eq=False, repr=False)
 class RotationKeys:
     """One bone's LINEAR keys: times and its rotation (x, y, z, w) in the avatar's axes."""
     bone: str
@@ -59,7 +60,9 @@ def rotation_keys(bone: str, channels: dict[str, MorphCurve], duration: float,
         return worst
 
     def off(a, b, qa, qb):          # strays(a, b, qa, qb) > tolerance: the clear cases by cosines, the rest by strays
-        over = _strays_past(parts, a, b, qa, qb, tolerance, MIDDLE)[0]     # most often plain at the middle
+        over = np.zeros(len(a), dtype=bool)
+        if len(a) > FEW:                # most often plain at the middle, one of the probes: those need no more
+            over = _strays_past(parts, a, b, qa, qb, tolerance, MIDDLE)[0]
         rest = np.flatnonzero(~over)
         over[rest], unsure = _strays_past(parts, a[rest], b[rest], qa[rest], qb[rest], tolerance)
         close = rest[unsure]

@@ -11,7 +11,6 @@ from __future__ import annotations
 import functools
 import math
 import re
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,7 @@ from azeec.base import cache
 from azeec.base.diagnostics import CompileError, Diagnostic
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import MAX_PROFILE_BYTES, read_text
+from azeec.base.records import record, stored
 from azeec.base.resources import data
 from azeec.data.constraints import ManualConstraint, MorphConstraint
 from azeec.data.tomlfile import loads
@@ -29,7 +29,7 @@ AXES = ("yaw", "pitch", "roll")
 BONES = ("head", "neck", "eye")
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Channel:
     """A head, neck or eye rotation azeec animates: one axis of one bone."""
     id: str          # "head.yaw"
@@ -38,7 +38,7 @@ class Channel:
     range: float     # degrees either way
 
 
-@dataclass(eq=False, repr=False)
+@stored(eq=False, repr=False)
 class JointTable:
     """morphsets/joints.toml as read: the channels, the AUs that turn them, the rigs."""
     channels: dict[str, Channel]
@@ -206,7 +206,7 @@ def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(2.0 * np.arccos(dot))
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Joint:
     """A node a bone turns: its index, its share of the bone's rotation, and its rest frame."""
     node: int
@@ -216,7 +216,7 @@ class Joint:
     parent_rest: np.ndarray   # (4,) its parent's rotation in the avatar's axes at rest
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Rig:
     """The joints an avatar's head, neck and eyes turn, and how they were found."""
     name: str | None                 # builtin | vrm | mixamo | rpm | the profile file's name | None
@@ -350,10 +350,8 @@ def local_rotations(joint: Joint, angles: dict[str, np.ndarray], facing: float =
         q = multiply(multiply(multiply(conjugate(parent), turn), parent), np.broadcast_to(joint.rest, turn.shape))
         q = q / np.linalg.norm(q, axis=-1, keepdims=True)
         steps = np.where(np.sum(q[1:] * q[:-1], -1) < 0, -1.0, 1.0)     # a key opposite the one before
-        if before is None:
-            flips = np.concatenate(([1.0], np.cumprod(steps)))
-        else:
-            flips = sign * np.cumprod(np.concatenate(([-1.0 if np.sum(q[0] * before) < 0 else 1.0], steps)))
+        first = -1.0 if before is not None and np.sum(q[0] * before) < 0 else 1.0
+        flips = sign * np.cumprod(np.concatenate(([first], steps)))
         before, sign = q[-1].copy(), float(flips[-1])
         out[k:k + len(q)] = q * flips[:, None]
     return out

@@ -17,10 +17,10 @@ the float32 time.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
+from azeec.base.records import record
 from azeec.pipeline.adaptive import LINEAR_TOLERANCE, linear_keys, linear_on
 from azeec.pipeline.bends import cubic_between, kinks
 from azeec.pipeline.curves import MorphCurve
@@ -37,7 +37,7 @@ PROBES = np.linspace(0.0, 1.0, 9)[1:-1]
 MIDDLE = PROBES[len(PROBES) // 2:len(PROBES) // 2 + 1]      # looked at first: a segment off there is off
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class KeyOptions:
     """How keys are placed: the one value the compiler hands to keys (--interpolation,
     --sample) and the tolerances, with their defaults."""
@@ -52,7 +52,7 @@ def _f32(t: float) -> float:
     return float(np.float32(t))
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class CurveKeys:
     """One curve's own keys: where its Hermite segments follow it within tolerance."""
     times: np.ndarray        # (k,) sorted, float32-exact seconds

@@ -14,10 +14,11 @@ from __future__ import annotations
 import bisect
 import math
 import struct
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 
+from azeec.base.records import record
 from azeec.data.motions import MotionTemplate
 from azeec.pipeline.ramps import Ramp
 from azeec.pipeline.score import Block
@@ -39,7 +40,7 @@ def f32(t: float) -> float:
         return float(np.float32(t))
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class BlockMotion:
     """A face block's ramps per morph, in time order, onset first."""
     block: Block

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import math
 from array import array
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 
+from azeec.base.records import record
 from azeec.data import motions
 from azeec.pipeline.tolerances import EPS, REACH
 
@@ -53,8 +54,9 @@ EASE_NAME = tuple(EASES)
 POLYNOMIAL_EASES = ("linear", "cubic")   # a cubic Hermite segment reproduces these exactly
 
 
-@dataclass(slots=True, repr=False)
+@record(slots=True, repr=False)
 class Ramp:
+    """One eased move of a morph's weight, from v0 at t0 to v1 at t1."""
     t0: float
     t1: float
     v0: float
@@ -70,7 +72,7 @@ class Ramp:
         return value, slope
 
 
-@dataclass(slots=True, repr=False)
+@record(slots=True, repr=False)
 class Envelope:
     """Ramps in time order; the value holds between them, and is neutral (0)
     before the first and after the last (every motion starts and ends there)."""
@@ -119,7 +121,7 @@ class Envelope:
         return widen(t, self.eval_slice, side)
 
 
-@dataclass(slots=True, repr=False)
+@record(slots=True, repr=False)
 class Contribution:
     """One rule's say on one morph: its envelope and where it came from."""
     envelope: Envelope

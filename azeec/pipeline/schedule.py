@@ -12,10 +12,11 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 
+from azeec.base.records import record
 from azeec.pipeline.bends import grid
 from azeec.pipeline.corrective import CorrectiveCurve
 from azeec.pipeline.curves import MorphCurve
@@ -34,7 +35,7 @@ DEFAULT_COMBINE = "templates/combine.toml"
 NONE = Contributions.of(())
 
 
-@dataclass(frozen=True, eq=False, repr=False)
+@record(frozen=True, eq=False, repr=False)
 class Timeline:
     """The scheduled animation: one curve per morph that moves."""
     duration: float

@@ -6,16 +6,15 @@ manual constraints (a manual block), and remembering the source that produced it
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from azeec.base.diagnostics import Diagnostic, Span
+from azeec.base.records import record
 from azeec.data.constraints import ManualConstraint, MorphConstraint, Motion
 
 
 STILL = Motion()     # the motion of a block that has none of its own (a sign, a hold): one, shared
 
 
-@dataclass(frozen=True, slots=True, repr=False)
+@record(frozen=True, slots=True, repr=False)
 class Block:
     """A timed block: when it plays, what it moves, and the source that made it."""
     kind: str                 # "face" | "sign" | "hold" | "manual"
@@ -37,7 +36,7 @@ class Block:
         return self.end - self.start
 
 
-@dataclass(slots=True, eq=False, repr=False)
+@record(slots=True, eq=False, repr=False)
 class Score:
     """What resolve hands schedule: every block, when each utterance plays, the warnings."""
     blocks: tuple[Block, ...]

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import enum
 import unicodedata
-from dataclasses import dataclass, field
+from dataclasses import field
 from functools import cached_property
+
+from azeec.base.records import record
 
 
 class Severity(enum.Enum):
@@ -19,7 +21,7 @@ class Severity(enum.Enum):
     INTERNAL = "internal error"   # a bug in azeec, not in the input
 
 
-@dataclass(frozen=True, order=True, slots=True)
+@record(frozen=True, order=True, slots=True)
 class Span:
     """A region of a source file; lines and columns start at 1."""
 
@@ -36,7 +38,7 @@ class Span:
         return Span, (self.file, self.line, self.column, self.end_line, self.end_column)
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Label:
     """A secondary place of a diagnostic and what it is there: "first given here".
     Text shows it under the quoted line, as rustc does; JSON lists it with the primary span."""
@@ -46,7 +48,7 @@ class Label:
     in_text: bool = True   # False: listed in JSON only ("defined here"), so the text stays as 3e8f45a's
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Diagnostic:
     """One problem found, as data: render.py makes it text or JSON."""
     code: str | None               # None: a usage or internal error, which has no code
@@ -65,7 +67,7 @@ class Diagnostic:
         return self.severity in (Severity.ERROR, Severity.INTERNAL)
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Code:
     """One diagnostic code: what docs/diagnostics.md lists under its heading."""
 
@@ -74,7 +76,7 @@ class Code:
     title: str
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Message:
     """One wording of a code, built from named fields: `unknown rule {name}`.
     Called with a span and the fields, it is the Diagnostic; a hint that depends on
@@ -115,7 +117,7 @@ class CompileError(Exception):
         super().__init__("; ".join(d.message for d in self.diagnostics))
 
 
-@dataclass(eq=False, repr=False)
+@record(eq=False, repr=False)
 class Sources:
     """The text of every file read in a run, so diagnostics can quote it. Each text is
     split into lines once, on the first quote from it: a file with a warning on each of
