@@ -52,7 +52,7 @@ view-shot: setup js   ## docs/view.png, from the test that plays big-threatening
 	cp $(OUT)/view/big-threatening-apex.png docs/view.png
 
 $(BPY_VENV)/.installed: tools/blender/requirements.txt
-	@mkdir -p $(dir $(BPY_VENV))
+	@mkdir -p -m 700 $(dir $(BPY_VENV))   # azeec's cache folder, by default: 0700, as azeec makes it
 	$(BPY_PYTHON) -m venv $(BPY_VENV)
 	$(BPY_VENV)/bin/python -m pip install -q -r tools/blender/requirements.txt
 	$(BPY_VENV)/bin/python -c "import bpy; print('bpy', bpy.app.version_string, 'in $(BPY_VENV)')"

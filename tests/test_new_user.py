@@ -10,7 +10,6 @@ import shutil
 import struct
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -247,7 +246,7 @@ def test_help_and_readme_list_every_option_and_exit_code():
         assert f"azeec {command}" in readme, command
         missing = sorted(o for o in options if not re.search(rf"(?<![\w-]){re.escape(o)}(?![\w-])", readme))
         assert not missing, f"README does not mention azeec {command} {missing}"
-    code, text = 0, parser.format_help()
+    text = parser.format_help()
     for status in ("0", "1", "2", "3", "70"):
         assert re.search(rf"\b{status}\b", text.split("Exit codes")[-1]), status
         assert re.search(rf"\b{status}\b", readme.split("Exit codes")[-1][:400]), status
