@@ -314,3 +314,58 @@ def test_the_built_in_bust_passes_every_check_a_users_avatar_gets():
     assert safety.check_ranges(gltf, safety.declared_sizes(gltf, chunk), "bust") == []
     bust = load_avatar()
     assert safety.check_ranges(bust.gltf, [len(bust.blob)], "bust") == [] and len(bust.targets) >= 1
+
+
+# Runs `python -m azeec ARGS` and prints how many texts were compiled as code on the way
+# (a method dataclass writes is compiled from its text; exec of a text compiles it in C,
+# `records` calls compile).
+COMPILES = """
+import builtins, os, runpy, sys
+texts = []
+real = builtins.compile
+def counted(source, filename, *args, **kwargs):
+    if filename == "<string>":
+        texts.append(source)
+    return real(source, filename, *args, **kwargs)
+builtins.compile = counted
+end = os._exit
+os._exit = lambda code: (print(code, len(texts), flush=True), end(code))
+sys.argv = ["azeec", *sys.argv[1:]]
+runpy.run_module("azeec", run_name="__main__")
+"""
+
+
+def test_the_methods_dataclass_writes_for_records_are_compiled_once_and_kept(tmp_path):
+    """A first compile with an empty cache compiles the record methods it makes (and keeps the
+    code in the cache); a second one compiles none and writes the same bytes; without a cache
+    each run compiles them again."""
+    src = tmp_path / "one.azee"
+    src.write_text("big-threatening(hot())\n")
+    env = {k: v for k, v in os.environ.items() if k != "AZEEC_NO_CACHE"}
+
+    def compiles(out, **extra):
+        done = subprocess.run([sys.executable, "-c", COMPILES, "compile", str(src), "-o", str(out), "-q"],
+                              capture_output=True, text=True, timeout=120, cwd=tmp_path,
+                              env={**env, "AZEEC_CACHE_DIR": str(tmp_path / "cache"), **extra})
+        code, count = map(int, done.stdout.split())
+        assert code == 0, done.stderr
+        return count
+    first = compiles(tmp_path / "first.glb")
+    assert first > 30 and any(p.name.startswith("records-") for p in (tmp_path / "cache").iterdir())
+    assert compiles(tmp_path / "second.glb") == 0
+    assert compiles(tmp_path / "uncached.glb", AZEEC_NO_CACHE="1") == first
+    assert (tmp_path / "first.glb").read_bytes() == (tmp_path / "second.glb").read_bytes() \
+        == (tmp_path / "uncached.glb").read_bytes()
+
+
+def test_making_a_record_leaves_dataclasses_as_it_was():
+    @record(eq=False)
+    class Made:
+        a: int
+        b: list = field(default_factory=list)
+    assert Made(1).b == [] and "exec" not in vars(dataclasses)
+    with pytest.raises(ValueError, match="mutable default"):   # raised as dataclass makes it
+        @record
+        class Broken:
+            a: list = []
+    assert "exec" not in vars(dataclasses)

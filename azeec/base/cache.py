@@ -87,11 +87,11 @@ def entry(kind: str, inputs: Inputs) -> str:
 def cached(kind: str, inputs: Inputs, build: Callable[[], T], of_type: type) -> T:
     """`build()`, or what it returned on an earlier run from the same inputs."""
     name = entry(kind, inputs)
-    found = _load(name)
+    found = load(name)
     if isinstance(found, of_type):
         return found
     value = build()
-    _store(name, value)
+    store(name, value)
     return value
 
 
@@ -131,7 +131,7 @@ def _tag(secret: bytes, name: str, body: bytes) -> bytes:
     return blake2b(name.encode("utf-8") + b"\0" + body, key=secret, digest_size=TAG).digest()
 
 
-def _load(name: str):
+def load(name: str):
     """The entry's value, if this user's azeec wrote it (its tag verifies); else None."""
     where = folder()
     if where is None:
@@ -153,7 +153,7 @@ def _load(name: str):
         return None
 
 
-def _store(name: str, value) -> None:
+def store(name: str, value) -> None:
     """Write the entry whole (a temporary file, then a rename), tagged; drop older ones of its kind."""
     where = folder()
     if where is None:

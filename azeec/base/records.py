@@ -10,10 +10,21 @@ it would cost a `__setattr__` and a `__delattr__` more.
 `stored` is for the classes of what the cache holds (the checked rules, the morph set, the
 profiles and plans): a compile with a warm cache reads them back with pickle, which calls no
 `__init__`, so theirs is made on first use, frozen or not.
+
+Of the exec, nearly all the time is compiling the method's text (a one-sign compile: 61
+texts, 10 ms of its ~175 ms on a busy machine; running them, 0.1 ms). So what dataclass
+compiles for a record is kept in azeec's cache (`compiled`, by text), and written back by
+`keep_compiled` when a run compiled something new.
 """
 from __future__ import annotations
 
+import builtins
 import dataclasses
+import marshal
+import sys
+import threading
+
+from azeec.base import cache
 
 ORDER = ("__lt__", "__le__", "__gt__", "__ge__")
 
@@ -42,7 +53,7 @@ def _made_on_use(cls, params: dict, init_later: bool):
             raise ValueError("eq must be true if order is true")      # as dataclass says
         own = vars(cls)
         own_hash = "__hash__" in own and not (own["__hash__"] is None and "__eq__" in own)   # dataclass's test
-        cls = dataclasses.dataclass(cls, **{**wanted, "init": wanted["init"] and not init_later, "repr": False,
+        cls = _dataclass(cls, **{**wanted, "init": wanted["init"] and not init_later, "repr": False,
                                             "eq": False, "order": False, "unsafe_hash": False})
         later = {"__init__": wanted["init"] and init_later, "__repr__": wanted["repr"], "__eq__": wanted["eq"],
                  **dict.fromkeys(ORDER, wanted["order"])}
@@ -73,7 +84,66 @@ def _written(cls, name: str, frozen: bool):
     docstring would have dataclass make it one from its signature, 0.1 ms.)"""
     like = type(cls.__name__, (cls,), {"__module__": cls.__module__, "__qualname__": cls.__qualname__,
                                        "__doc__": cls.__doc__ or cls.__name__})
-    made = dataclasses.dataclass(like, init=name == "__init__", repr=name == "__repr__",
+    made = _dataclass(like, init=name == "__init__", repr=name == "__repr__",
                                  eq=name == "__eq__" or name in ORDER, order=name in ORDER,
                                  unsafe_hash=name == "__hash__", frozen=frozen, match_args=False)
     return vars(made)[name]
+
+
+_compiling = threading.RLock()
+_owner: int | None = None
+_codes: dict | None = None
+_new = False
+
+
+def _dataclass(cls, **params):
+    """`dataclasses.dataclass(cls, **params)`, the code of each method it writes compiled once."""
+    global _owner
+    with _compiling:
+        outer = _owner
+        _owner = threading.get_ident()
+        dataclasses.exec = _exec
+        try:
+            return dataclasses.dataclass(cls, **params)
+        finally:
+            _owner = outer
+            if outer is None:
+                del dataclasses.exec
+
+
+def _exec(text, globals=None, locals=None):
+    """dataclass's exec of a method's text, from the code compiled for that text before."""
+    global _new
+    if threading.get_ident() != _owner:      # a data class of another thread's, not a record
+        return builtins.exec(text, globals, locals)
+    codes = compiled()
+    code = codes.get(text)
+    if code is None:
+        code = codes[text] = compile(text, "<string>", "exec", dont_inherit=True)   # as exec(text) compiles
+        _new = True
+    return builtins.exec(code, globals, locals)
+
+
+def _entry() -> str:
+    return cache.entry("records", [("python", sys.version)])
+
+
+def compiled() -> dict:
+    """The code compiled so far for record methods, by text: this process's, and what the
+    cache kept from earlier runs."""
+    global _codes
+    if _codes is None:
+        kept = cache.load(_entry())
+        try:
+            _codes = marshal.loads(kept) if isinstance(kept, bytes) else {}
+        except (ValueError, EOFError, TypeError):
+            _codes = {}
+    return _codes
+
+
+def keep_compiled() -> None:
+    """Write what this run compiled back to the cache, if it compiled anything new."""
+    global _new
+    if _new and _codes is not None:
+        cache.store(_entry(), marshal.dumps(_codes))
+        _new = False

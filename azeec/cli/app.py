@@ -16,6 +16,7 @@ import sys
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import run_deep
 from azeec.base.output import cleanup
+from azeec.base.records import keep_compiled
 from azeec.cli import report
 from azeec.cli import batch
 from azeec.cli.report import EXIT_OK, EXIT_OUTPUT, EXIT_USAGE
@@ -33,6 +34,7 @@ def run() -> None:
     _end_cleanly_on_signals()
     code = main()
     cleanup()      # nothing is staged any more; and nothing may be after this
+    keep_compiled()
     try:
         sys.stdout.flush()
     except (BrokenPipeError, ValueError):   # the reader left, or the stream was closed
