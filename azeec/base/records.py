@@ -91,6 +91,7 @@ def _written(cls, name: str, frozen: bool):
 
 
 _compiling = threading.RLock()
+_NONE = object()
 _owner: int | None = None
 _codes: dict | None = None
 _new = False
@@ -100,15 +101,17 @@ def _dataclass(cls, **params):
     """`dataclasses.dataclass(cls, **params)`, the code of each method it writes compiled once."""
     global _owner
     with _compiling:
-        outer = _owner
+        outer, before = _owner, vars(dataclasses).get("exec", _NONE)
         _owner = threading.get_ident()
         dataclasses.exec = _exec
         try:
             return dataclasses.dataclass(cls, **params)
         finally:
             _owner = outer
-            if outer is None:
+            if before is _NONE:
                 del dataclasses.exec
+            else:
+                dataclasses.exec = before
 
 
 def _exec(text, globals=None, locals=None):
@@ -137,6 +140,8 @@ def compiled() -> dict:
         try:
             _codes = marshal.loads(kept) if isinstance(kept, bytes) else {}
         except (ValueError, EOFError, TypeError):
+            _codes = {}
+        if not isinstance(_codes, dict):
             _codes = {}
     return _codes
 
