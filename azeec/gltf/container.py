@@ -11,7 +11,6 @@ document's JSON and ranges are safety's; load_avatar runs them between these ste
 """
 from __future__ import annotations
 
-import base64
 import json
 import math
 import os
@@ -236,6 +235,7 @@ def read_uri(uri: str, folder: int | None, source: str, what: str, budget: int) 
     if uri.startswith("data:"):
         head, _, body = uri.partition(",")
         mime = head[5:].split(";")[0] or None
+        import base64   # lazy: only a data: URI needs it (with binascii, 0.75 ms of every start, -X importtime)
         try:
             payload = base64.b64decode(body, validate=False) if ";base64" in head else unquote(body).encode("latin-1")
         except (ValueError, UnicodeEncodeError) as exc:

@@ -12,7 +12,6 @@ and tongue meshes move together. The avatar's JSON is copied as it is; only
 """
 from __future__ import annotations
 
-import base64
 import functools
 import json
 
@@ -251,6 +250,7 @@ def embedded_gltf(glb: bytes) -> bytes:
     doc, chunk = split(glb, "the file")
     if doc.get("buffers"):
         blob = (chunk or b"")[:doc["buffers"][0]["byteLength"]]
+        import base64   # lazy: only a .gltf needs it (with binascii, 0.75 ms of every start, -X importtime)
         doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(blob).decode("ascii")
     return (json.dumps(doc, separators=(",", ":"), ensure_ascii=False) + "\n").encode("utf-8")
 

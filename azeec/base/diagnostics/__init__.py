@@ -7,7 +7,6 @@ docs/diagnostics.md documents every code of the table (tests/test_diagnostics.py
 from __future__ import annotations
 
 import enum
-import unicodedata
 from dataclasses import field
 from functools import cached_property
 
@@ -146,5 +145,6 @@ def fold(name: str) -> str:
     """A name without case or accents: `Irak` = `irak`, `météo` = `meteo`, `âge` = `age`."""
     if name.isascii():     # what the rest comes to on ASCII, sooner
         return name.lower()
+    import unicodedata   # lazy: only a name that is not ASCII needs it (0.5 ms of every start, -X importtime)
     decomposed = unicodedata.normalize("NFKD", name.casefold())
     return "".join(ch for ch in decomposed if not unicodedata.combining(ch))
