@@ -369,3 +369,52 @@ def test_making_a_record_leaves_dataclasses_as_it_was():
         class Broken:
             a: list = []
     assert "exec" not in vars(dataclasses)
+
+
+def test_a_plain_data_class_made_while_a_record_is_made_is_dataclass_own():
+    """dataclasses' exec points at records' while a record is made; another thread's plain
+    data class made meanwhile is compiled as dataclass compiles it (no `from __future__`
+    of records.py: real annotations), and making a record holds no lock across the class's
+    own code (its __init_subclass__ may wait for another thread that makes a record)."""
+    import threading
+
+    def plain():
+        @dataclass(order=True)
+        class P:
+            a: int
+            b: list = field(default_factory=list)
+        return P
+    twin = plain()
+    made, started, go_on = {}, threading.Event(), threading.Event()
+
+    class Waits:
+        made = 0
+
+        def __init_subclass__(cls, **kwargs):
+            super().__init_subclass__(**kwargs)
+            Waits.made += 1
+            if Waits.made == 2:     # the class again, as dataclass makes a slotted class anew
+                started.set()
+                assert go_on.wait(10)
+
+    def other():
+        assert started.wait(10)
+        made["plain"] = plain()
+
+        @record(eq=False)
+        class Other:
+            x: int
+        made["record"] = Other(1)
+        go_on.set()
+    thread = threading.Thread(target=other)
+    thread.start()
+
+    @record(slots=True, eq=False)
+    class Slotted(Waits):
+        y: int
+    thread.join(10)
+    assert not thread.is_alive() and Slotted(2).y == 2 and made["record"].x == 1
+    assert made["plain"].__init__.__annotations__ == twin.__init__.__annotations__ == {"a": "int", "b": "list",
+                                                                                     "return": None}
+    assert made["plain"].__init__.__code__.co_flags == twin.__init__.__code__.co_flags
+    assert "exec" not in vars(dataclasses)

@@ -23,6 +23,7 @@ import dataclasses
 import marshal
 import sys
 import threading
+import types
 
 from azeec.base import cache
 
@@ -90,38 +91,46 @@ def _written(cls, name: str, frozen: bool):
     return vars(made)[name]
 
 
-_compiling = threading.RLock()
+_state = threading.Lock()          # guards only _active and the module global; never held across user code
+_active = 0
 _NONE = object()
-_owner: int | None = None
+_before = _NONE
+_making = threading.local()
 _codes: dict | None = None
 _new = False
 
 
 def _dataclass(cls, **params):
     """`dataclasses.dataclass(cls, **params)`, the code of each method it writes compiled once."""
-    global _owner
-    with _compiling:
-        outer, before = _owner, vars(dataclasses).get("exec", _NONE)
-        _owner = threading.get_ident()
-        dataclasses.exec = _exec
-        try:
-            return dataclasses.dataclass(cls, **params)
-        finally:
-            _owner = outer
-            if before is _NONE:
-                del dataclasses.exec
-            else:
-                dataclasses.exec = before
+    global _active, _before
+    with _state:
+        if _active == 0:
+            _before = vars(dataclasses).get("exec", _NONE)
+            dataclasses.exec = _exec
+        _active += 1
+    depth = getattr(_making, "depth", 0)
+    _making.depth = depth + 1
+    try:
+        return dataclasses.dataclass(cls, **params)
+    finally:
+        _making.depth = depth
+        with _state:
+            _active -= 1
+            if _active == 0:
+                if _before is _NONE:
+                    del dataclasses.exec
+                else:
+                    dataclasses.exec = _before
 
 
 def _exec(text, globals=None, locals=None):
     """dataclass's exec of a method's text, from the code compiled for that text before."""
     global _new
-    if threading.get_ident() != _owner:      # a data class of another thread's, not a record
-        return builtins.exec(text, globals, locals)
+    if not getattr(_making, "depth", 0):      # another thread's plain data class: compiled as dataclasses would
+        return builtins.exec(compile(text, "<string>", "exec", dont_inherit=True), globals, locals)
     codes = compiled()
     code = codes.get(text)
-    if code is None:
+    if type(code) is not types.CodeType:
         code = codes[text] = compile(text, "<string>", "exec", dont_inherit=True)   # as exec(text) compiles
         _new = True
     return builtins.exec(code, globals, locals)
