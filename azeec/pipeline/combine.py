@@ -12,7 +12,7 @@ import functools
 
 import numpy as np
 
-from azeec.pipeline.ramps import EASE_CODES, EASE_VALUES, EASES, Contribution, Contributions, Envelope
+from azeec.pipeline.ramps import EASE_CODES, EASE_NAME, EASE_VALUES, EASES, Contribution, Contributions, Envelope
 from azeec.pipeline.tolerances import EPS, MARGIN, REACH, ROUNDING
 
 
@@ -152,27 +152,33 @@ class RampTable:
         total = int(counts.sum())
         if total == 0:
             return _snap(value), slope
-        which = np.repeat(np.arange(len(counts)), counts)
-        offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-        at = lo[which] + offsets
-        start = t0[which]
-        span = t1[which] - start
+        # the (ramp, time) pairs ramp by ramp: a ramp's columns repeated over its times, not
+        # gathered pair by pair
+        at = np.repeat(lo - (np.cumsum(counts) - counts), counts) + np.arange(total)
+        span = t1 - t0
         safe = np.where(span > 0, span, 1.0)
-        u = np.clip((t[at] - start) / safe, 0.0, 1.0)
-        f = np.zeros_like(u)
-        df = np.zeros_like(u) if slopes else None
-        codes = self.ease[seen][which]
-        for name, code in EASE_CODES.items():
-            sel = codes == code
-            if sel.any():
-                if slopes:
-                    f[sel], df[sel] = EASES[name](u[sel])
-                else:
-                    f[sel] = EASE_VALUES[name](u[sel])
-        rise = self.rise[seen][which]
+        u = np.clip((t[at] - np.repeat(t0, counts)) / np.repeat(safe, counts), 0.0, 1.0)
+        codes = self.ease[seen]
+        if codes.min() == codes.max():          # one ease (most windows): no masks
+            name = EASE_NAME[int(codes[0])]
+            f, df = EASES[name](u) if slopes else (EASE_VALUES[name](u), None)
+        else:
+            f = np.zeros_like(u)
+            df = np.zeros_like(u) if slopes else None
+            codes = np.repeat(codes, counts)
+            for name, code in EASE_CODES.items():
+                sel = codes == code
+                if sel.any():
+                    if slopes:
+                        f[sel], df[sel] = EASES[name](u[sel])
+                    else:
+                        f[sel] = EASE_VALUES[name](u[sel])
+        rise = np.repeat(self.rise[seen], counts)
         value = value + np.bincount(at, weights=rise * f, minlength=n)
         if slopes:
-            slope = slope + np.bincount(at, weights=np.where(span > 0, rise * df / safe, 0.0), minlength=n)
+            moving = np.repeat(span > 0, counts)
+            slope = slope + np.bincount(at, weights=np.where(moving, rise * df / np.repeat(safe, counts), 0.0),
+                                        minlength=n)
         return _snap(value), slope
 
 
