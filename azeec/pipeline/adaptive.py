@@ -217,7 +217,7 @@ def _worst_segments(bent: _Bent, a, b, rows, inner, owner, tolerance: float) -> 
 
     def closer():       # the pairs held, looked at closer a chunk at a time too
         low, high, k, seg = (np.concatenate(part) for part in zip(*close))
-        np.maximum.at(worst, keys.owner[seg], _errors(bent, keys, low, high, k, seg))
+        _most_at(worst, keys.owner[seg], _errors(bent, keys, low, high, k, seg))
     for lo, hi in zip(np.concatenate(([0], cut[:-1])), cut):
         close.append(_close_pairs(bent, keys, entry[lo:hi], starts[bounds[mine[lo:hi]]], bounds[mine[lo:hi]], span[lo:hi]))
         held += len(close[-1][0])
@@ -229,22 +229,34 @@ def _worst_segments(bent: _Bent, a, b, rows, inner, owner, tolerance: float) -> 
     return worst
 
 
+def _most_at(out: np.ndarray, at: np.ndarray, values: np.ndarray) -> None:
+    """np.maximum.at(out, at, values) for `at` non-decreasing (the pairs come interval by
+    interval): one reduceat over each run of equal indices, not ufunc.at's one by one."""
+    if len(at) > 1 and not np.all(at[1:] >= at[:-1]):
+        np.maximum.at(out, at, values)
+        return
+    if not len(at):
+        return
+    first = np.flatnonzero(np.concatenate(([True], at[1:] != at[:-1])))
+    out[at[first]] = np.maximum(out[at[first]], np.maximum.reduceat(values, first))
+
+
 def _close_pairs(bent: _Bent, keys: _Segments, entry, key0, seg0, span):
     """Of the segments of the bends `entry`, whose intervals' keys start at key0 and segments at
     seg0 (`span` keys each), those the bound leaves near the tolerance: f'' at their ends (low,
     high), the bend and the segment."""
     offset = np.cumsum(span) - span
     key = np.repeat(key0 - offset, span) + np.arange(int(span.sum()))
-    bend = np.repeat(entry, span)
-    f2 = bent.f2.reshape(-1)
-    flat = bend * (CELLS + 1) + keys.cell[key]
-    at = f2[flat] + keys.frac[key] * bent.step.reshape(-1)[flat]      # f'' at the keys: the grid's line
+    flat = np.repeat(entry * (CELLS + 1), span) + keys.cell[key]
+    at = bent.f2.reshape(-1)[flat] + keys.frac[key] * bent.step.reshape(-1)[flat]      # f'' at the keys: the grid's line
     pair = np.arange(len(key) - len(span)) + np.repeat(np.arange(len(span)), span - 1)   # (bend, segment) by its first key
-    low, high, k = at[pair], at[pair + 1], bend[pair]
+    low, high = at[pair], at[pair + 1]
     seg = np.repeat(seg0 - offset, span - 1) + pair
     size = np.maximum(np.maximum(low, high), -np.minimum(low, high))
-    close = np.flatnonzero(size + keys.inside[seg] * bent.steepest[k] + bent.spread[k] > keys.limit[seg])
-    return low[close], high[close], k[close], seg[close]
+    # a bend's columns repeated over its segments, not gathered pair by pair
+    close = np.flatnonzero(size + keys.inside[seg] * np.repeat(bent.steepest[entry], span - 1)
+                           + np.repeat(bent.spread[entry], span - 1) > keys.limit[seg])
+    return low[close], high[close], np.repeat(entry, span - 1)[close], seg[close]
 
 
 def _errors(bent: _Bent, keys: _Segments, low, high, k, seg) -> np.ndarray:
@@ -252,10 +264,13 @@ def _errors(bent: _Bent, keys: _Segments, low, high, k, seg) -> np.ndarray:
     error = cubic_peak(low, high)
     off = np.zeros(len(seg))
     n = keys.inside[seg]
-    many = np.repeat(np.arange(len(seg)), n)
-    if len(many):
-        j = keys.first[seg][many] + np.arange(len(many)) - np.repeat(np.cumsum(n) - n, n)
-        x, y = keys.x0[seg][many], keys.x1[seg][many]
-        line = low[many] + (j - x) / (y - x) * (high - low)[many]
-        np.maximum.at(off, many, np.abs(bent.f2.reshape(-1)[k[many] * (CELLS + 1) + j] - line))
+    total = int(n.sum())
+    if total:           # each pair's grid points inside, pair by pair: its columns repeated over them
+        begin = np.cumsum(n) - n
+        j = np.repeat(keys.first[seg] - begin, n) + np.arange(total)
+        x, y = np.repeat(keys.x0[seg], n), np.repeat(keys.x1[seg], n)
+        line = np.repeat(low, n) + (j - x) / (y - x) * np.repeat(high - low, n)
+        some = np.flatnonzero(n)
+        off[some] = np.maximum.reduceat(np.abs(bent.f2.reshape(-1)[np.repeat(k * (CELLS + 1), n) + j] - line),
+                                        begin[some])
     return keys.length[seg] ** 2 * (error + (off + bent.spread[k]) / 8) + 2 * _ROUNDING
