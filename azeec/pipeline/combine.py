@@ -135,9 +135,10 @@ class RampTable:
         first, last = float(probe[0]), float(probe[-1])
         b0, b1 = np.searchsorted(self.ends_sorted, (first, last), "right")
         # the ramps finished at each probe (their ends at or before it): b0, plus those of the
-        # ends between whose first probe at or after them is at or before it
-        passed = np.bincount(np.searchsorted(probe, self.ends_sorted[b0:b1], "left"), minlength=n + 1)
-        value = self.done[b0 + np.cumsum(passed[:n])]
+        # ends between whose first probe at or after them is at or before it; the sum of the
+        # finished steps only at those probes, so it is a run of each of done's sums
+        passed = np.searchsorted(probe, self.ends_sorted[b0:b1], "left")
+        value = np.repeat(self.done[b0:b1 + 1], np.diff(passed, prepend=0, append=n))
         slope = np.zeros_like(t) if slopes else None
         # a ramp under way at some probe starts at or before the last and ends after the first
         k0 = int(np.searchsorted(self.reach, first, "right"))
