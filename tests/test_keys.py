@@ -280,3 +280,23 @@ def test_worst_segments_in_one_pass_on_corpus_examples(example, monkeypatch):
     monkeypatch.setattr(adaptive, "_worst_segments", compared)
     linear_keys(timeline)
     assert sum(passed)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_most_at_is_ufunc_maximum_at(seed):
+    """adaptive._most_at (a reduceat per run of equal, non-decreasing indices) leaves what
+    np.maximum.at leaves, sorted indices or not, NaN and repeats included."""
+    from azeec.pipeline.adaptive import _most_at
+    rng = np.random.default_rng(seed)
+    out = rng.random(12) * rng.choice([0.0, 1.0], 12)
+    at = np.sort(rng.integers(0, 12, int(rng.integers(0, 40))))
+    if seed % 3 == 0:
+        rng.shuffle(at)
+    values = rng.random(len(at))
+    if seed % 4 == 1 and len(values):
+        values[0] = np.nan
+    want, got = out.copy(), out.copy()
+    with np.errstate(invalid="ignore"):      # a NaN met in a maximum
+        np.maximum.at(want, at, values)
+        _most_at(got, at, values)
+    assert want.tobytes() == got.tobytes()
