@@ -555,3 +555,26 @@ def test_f32_rounds_times_as_numpy_does(t):
     from azeec.pipeline.motion import f32
     with np.errstate(over="ignore"):
         assert f32(t) == float(np.float32(t))
+
+
+@pytest.mark.parametrize("example", ["multi-info-about-surprise", "with-chaos", "too-scared-to-look"])
+def test_ever_above_is_the_same_whatever_the_chunks(example):
+    """schedule._ever_above's chunks (doubling from `chunk` up to `most` intervals) change
+    only how much it looks at once, not its answer: the samples looked at are the same."""
+    from azeec.compiler import compile_source
+    from azeec.pipeline.corrective import CorrectiveCurve
+    from azeec.pipeline.schedule import _ever_above
+    root = Path(__file__).resolve().parent.parent
+    path = root / "examples" / f"{example}.azee"
+    curves = compile_source(path.read_text(), str(path), export=False, keys=False).timeline.curves
+    pairs = [(a, b) for a in curves.values() for b in curves.values()
+             if isinstance(a, MorphCurve) and isinstance(b, MorphCurve) and a.morph < b.morph]
+    answers = set()
+    for a, b in pairs[:40]:
+        curve = CorrectiveCurve(f"{a.morph}+{b.morph}", (a, b))
+        for level in (1e-9, 0.05, 0.5):
+            want = _ever_above(curve, level, chunk=1 << 30)
+            answers.add(want)
+            for chunk, most in ((1, 1), (1, 4), (3, 1 << 14), (256, 1 << 14)):
+                assert _ever_above(curve, level, chunk, most) == want
+    assert answers == {True, False}

@@ -142,20 +142,24 @@ def corrective_curves(curves: dict[str, MorphCurve], morphset: MorphSet) -> dict
     return out
 
 
-def _ever_above(curve: CorrectiveCurve, level: float, chunk: int = 256) -> bool:
+def _ever_above(curve: CorrectiveCurve, level: float, chunk: int = 256, most: int = 1 << 14) -> bool:
     """Whether the product passes `level` on the samples across its knot intervals: looked
     for only where every factor is under way (elsewhere it is 0), `chunk` intervals at a
-    time, up to the first sample above (usually in the first few intervals)."""
+    time, up to the first sample above (usually in the first few intervals); the chunks
+    double up to `most` intervals, so that a product never above (two antagonists') costs
+    a few evaluations of its factors, not one per 256 intervals."""
     knots = curve.knots()
     if len(knots) < 2:
         t = np.array(knots, dtype=float)
         inside = t[curve.support(t)]
         return bool(len(inside)) and bool(np.max(curve.value(inside)) > level)
-    for k in range(0, len(knots) - 1, chunk):
+    k = 0
+    while k < len(knots) - 1:
         t = sorted_unique(grid(knots[k:k + chunk + 1], 16).reshape(-1))
         inside = t[curve.support(t)]
         if len(inside) and np.max(curve.value(inside)) > level:
             return True
+        k, chunk = k + chunk, min(2 * chunk, most)
     return False
 
 
