@@ -12,7 +12,7 @@ import functools
 
 import numpy as np
 
-from azeec.pipeline.ramps import EASE_CODES, EASE_VALUES, EASES, Contribution, Contributions, Envelope
+from azeec.pipeline.ramps import EASE_CODES, EASE_NAME, EASE_VALUES, EASES, Contribution, Contributions, Envelope
 from azeec.pipeline.tolerances import EPS, MARGIN, REACH, ROUNDING
 
 
@@ -135,9 +135,10 @@ class RampTable:
         first, last = float(probe[0]), float(probe[-1])
         b0, b1 = np.searchsorted(self.ends_sorted, (first, last), "right")
         # the ramps finished at each probe (their ends at or before it): b0, plus those of the
-        # ends between whose first probe at or after them is at or before it
-        passed = np.bincount(np.searchsorted(probe, self.ends_sorted[b0:b1], "left"), minlength=n + 1)
-        value = self.done[b0 + np.cumsum(passed[:n])]
+        # ends between whose first probe at or after them is at or before it; the sum of the
+        # finished steps only at those probes, so it is a run of each of done's sums
+        passed = np.searchsorted(probe, self.ends_sorted[b0:b1], "left")
+        value = np.repeat(self.done[b0:b1 + 1], np.diff(passed, prepend=0, append=n))
         slope = np.zeros_like(t) if slopes else None
         # a ramp under way at some probe starts at or before the last and ends after the first
         k0 = int(np.searchsorted(self.reach, first, "right"))
@@ -152,27 +153,33 @@ class RampTable:
         total = int(counts.sum())
         if total == 0:
             return _snap(value), slope
-        which = np.repeat(np.arange(len(counts)), counts)
-        offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-        at = lo[which] + offsets
-        start = t0[which]
-        span = t1[which] - start
+        # the (ramp, time) pairs ramp by ramp: a ramp's columns repeated over its times, not
+        # gathered pair by pair
+        at = np.repeat(lo - (np.cumsum(counts) - counts), counts) + np.arange(total)
+        span = t1 - t0
         safe = np.where(span > 0, span, 1.0)
-        u = np.clip((t[at] - start) / safe, 0.0, 1.0)
-        f = np.zeros_like(u)
-        df = np.zeros_like(u) if slopes else None
-        codes = self.ease[seen][which]
-        for name, code in EASE_CODES.items():
-            sel = codes == code
-            if sel.any():
-                if slopes:
-                    f[sel], df[sel] = EASES[name](u[sel])
-                else:
-                    f[sel] = EASE_VALUES[name](u[sel])
-        rise = self.rise[seen][which]
+        u = np.clip((t[at] - np.repeat(t0, counts)) / np.repeat(safe, counts), 0.0, 1.0)
+        codes = self.ease[seen]
+        if codes.min() == codes.max():          # one ease (most windows): no masks
+            name = EASE_NAME[int(codes[0])]
+            f, df = EASES[name](u) if slopes else (EASE_VALUES[name](u), None)
+        else:
+            f = np.zeros_like(u)
+            df = np.zeros_like(u) if slopes else None
+            codes = np.repeat(codes, counts)
+            for name, code in EASE_CODES.items():
+                sel = codes == code
+                if sel.any():
+                    if slopes:
+                        f[sel], df[sel] = EASES[name](u[sel])
+                    else:
+                        f[sel] = EASE_VALUES[name](u[sel])
+        rise = np.repeat(self.rise[seen], counts)
         value = value + np.bincount(at, weights=rise * f, minlength=n)
         if slopes:
-            slope = slope + np.bincount(at, weights=np.where(span > 0, rise * df / safe, 0.0), minlength=n)
+            moving = np.repeat(span > 0, counts)
+            slope = slope + np.bincount(at, weights=np.where(moving, rise * df / np.repeat(safe, counts), 0.0),
+                                        minlength=n)
         return _snap(value), slope
 
 
