@@ -147,11 +147,10 @@ def compiled() -> dict:
     if _codes is None:
         kept = cache.load(_entry())
         try:
-            _codes = marshal.loads(kept) if isinstance(kept, bytes) else {}
+            kept = marshal.loads(kept) if isinstance(kept, bytes) else None
         except (ValueError, EOFError, TypeError):
-            _codes = {}
-        if not isinstance(_codes, dict):
-            _codes = {}
+            kept = None
+        _codes = kept if isinstance(kept, dict) else {}
     return _codes
 
 
