@@ -51,7 +51,7 @@ def test_this_test_session_has_a_cache_of_its_own(compile_azee):
     assert compile_azee("big-threatening(hot())\n").code == 0
     kinds = {p.name.rsplit("-", 1)[0] for p in conftest.SESSION_CACHE.iterdir() if p.suffix in (".pickle", ".lark")}
     # a functional utterance is read without lark (language/reader.py): no grammar-functional entry
-    assert {"library", "morphset-azee94", "plan", "joints"} <= kinds
+    assert {"library", "morphset-azee94", "plan", "joints", "bust"} <= kinds
 
 
 def test_the_same_bytes_with_and_without_the_cache(tmp_path):
@@ -69,6 +69,31 @@ def test_the_same_bytes_with_and_without_the_cache(tmp_path):
     assert len(list((tmp_path / "c").glob("*.pickle"))) >= 3      # library, morph set, plan
     assert outputs["cold"] == outputs["warm"] == outputs["off"]
     assert len(outputs["cold"][0]) > 1000
+
+
+def test_the_cached_bust_is_the_bust_its_file_holds(tmp_path, monkeypatch):
+    """The built-in bust read back from the cache (its JSON, targets and expressions) and its
+    BIN chunk alone: the same Avatar as decoding the whole file, before and after the entry
+    exists; another size or modification time of the file is another entry."""
+    import shutil
+    from azeec.gltf import avatar as avatars
+    monkeypatch.setenv("AZEEC_CACHE_DIR", str(tmp_path / "c"))
+    whole = avatars._avatar(avatars.builtin_avatar_bytes(), None)
+
+    def fields(a):
+        return a.gltf, bytes(a.blob), [(t.node, t.mesh, t.names) for t in a.targets], a.source, a.expressions
+    first, second = avatars.builtin_avatar(), avatars.builtin_avatar()
+    assert fields(first) == fields(second) == fields(whole) and len(whole.blob) > 1_000_000
+    assert len(whole.gltf["accessors"]) > 100 and len(whole.targets[0].names) >= 94
+    assert [p.name.split("-")[0] for p in (tmp_path / "c").glob("bust-*.pickle")] == ["bust"]
+    entry = next((tmp_path / "c").glob("bust-*.pickle")).name
+    copy = tmp_path / "avatars"
+    copy.mkdir()
+    shutil.copy(avatars.data("avatars") / avatars.BUILTIN, copy / avatars.BUILTIN)
+    os.utime(copy / avatars.BUILTIN, ns=(0, 10**18))
+    monkeypatch.setattr(avatars, "data", lambda folder: copy)
+    assert fields(avatars.builtin_avatar()) == fields(whole)
+    assert entry not in {p.name for p in (tmp_path / "c").glob("bust-*.pickle")}    # rebuilt for the new time
 
 
 def test_the_code_stamp_changes_with_any_edit_of_a_module(tmp_path):

@@ -329,7 +329,7 @@ def counted(source, filename, *args, **kwargs):
     return real(source, filename, *args, **kwargs)
 builtins.compile = counted
 end = os._exit
-os._exit = lambda code: (print(code, len(texts), flush=True), end(code))
+os._exit = lambda code: (os.write(1, f"{code} {len(texts)}\\n".encode()), end(code))   # one write: workers too
 sys.argv = ["azeec", *sys.argv[1:]]
 runpy.run_module("azeec", run_name="__main__")
 """
@@ -356,6 +356,28 @@ def test_the_methods_dataclass_writes_for_records_are_compiled_once_and_kept(tmp
     assert compiles(tmp_path / "uncached.glb", AZEEC_NO_CACHE="1") == first
     assert (tmp_path / "first.glb").read_bytes() == (tmp_path / "second.glb").read_bytes() \
         == (tmp_path / "uncached.glb").read_bytes()
+
+
+def test_the_methods_compiled_in_workers_are_kept_too(tmp_path):
+    """A `-j 2` run's workers make the methods the parent never makes (each record's on first
+    use) and keep them beside the parent's: after one cold `-j 2` run, neither a one-file run
+    nor another `-j 2` run compiles any."""
+    for name, text in (("a", "big-threatening(hot())\n"), ("b", "with-chaos(hot())\n")):
+        (tmp_path / f"{name}.azee").write_text(text)
+    env = {k: v for k, v in os.environ.items() if k != "AZEEC_NO_CACHE"}
+
+    def compiles(*args) -> list[int]:
+        """Texts compiled by each process (the workers print theirs too, counted from the fork)."""
+        done = subprocess.run([sys.executable, "-c", COMPILES, "compile", *args, "-q"], capture_output=True,
+                              text=True, timeout=120, cwd=tmp_path,
+                              env={**env, "AZEEC_CACHE_DIR": str(tmp_path / "cache")})
+        lines = [tuple(map(int, line.split())) for line in done.stdout.splitlines()]
+        assert done.returncode == 0 and all(code == 0 for code, _ in lines), done.stderr
+        return [count for _, count in lines]
+    cold = compiles("a.azee", "b.azee", "-d", ".", "-j", "2")
+    assert len(cold) == 3 and max(cold) > 30
+    assert compiles("a.azee", "-o", "one.glb") == [0]
+    assert compiles("a.azee", "b.azee", "-d", ".", "-j", "2") == [0, 0, 0]
 
 
 def test_making_a_record_leaves_dataclasses_as_it_was():

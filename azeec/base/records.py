@@ -145,18 +145,23 @@ def compiled() -> dict:
     cache kept from earlier runs."""
     global _codes
     if _codes is None:
-        kept = cache.load(_entry())
-        try:
-            kept = marshal.loads(kept) if isinstance(kept, bytes) else None
-        except (ValueError, EOFError, TypeError):
-            kept = None
-        _codes = kept if isinstance(kept, dict) else {}
+        _codes = _kept()
     return _codes
 
 
+def _kept() -> dict:
+    kept = cache.load(_entry())
+    try:
+        kept = marshal.loads(kept) if isinstance(kept, bytes) else None
+    except (ValueError, EOFError, TypeError):
+        kept = None
+    return kept if isinstance(kept, dict) else {}
+
+
 def keep_compiled() -> None:
-    """Write what this run compiled back to the cache, if it compiled anything new."""
+    """Write what this run compiled back to the cache, if it compiled anything new, beside
+    what the cache holds by now (a `-j` run's workers and the parent each write theirs)."""
     global _new
     if _new and _codes is not None:
-        cache.store(_entry(), marshal.dumps(_codes))
+        cache.store(_entry(), marshal.dumps({**_kept(), **_codes}))
         _new = False

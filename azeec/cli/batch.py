@@ -24,7 +24,7 @@ from pathlib import Path
 from azeec.base.diagnostics import codes as diag
 from azeec.base.limits import forget_reads, run_deep
 from azeec.base.output import cleanup
-from azeec.base.records import record
+from azeec.base.records import keep_compiled, record
 from azeec.cli import report
 from azeec.cli.report import EXIT_INTERNAL
 
@@ -97,7 +97,9 @@ def _start_worker(work, diagnostics: str, parent: int) -> None:
 
 
 def _in_worker(index: int, path: Path) -> Done:
-    return run_deep(one, _work, index, path)   # a deep stack, as the command line's own compile has
+    done = run_deep(one, _work, index, path)   # a deep stack, as the command line's own compile has
+    keep_compiled()   # the records' methods made in this worker, which the parent never makes
+    return done
 
 
 class Bar:

@@ -15,10 +15,10 @@ import os
 from dataclasses import field
 from pathlib import Path
 
-from azeec.base import limits
+from azeec.base import cache, limits
 from azeec.base.diagnostics import CompileError
 from azeec.base.diagnostics import codes as diag
-from azeec.base.records import record
+from azeec.base.records import record, stored
 from azeec.base.resources import data
 from azeec.data.profiles import fold
 from azeec.gltf import container, safety
@@ -49,17 +49,59 @@ class Avatar:
         return {n for t in self.targets for n in t.names}
 
 
+@stored(eq=False, repr=False)
+class Bust:
+    """What azeec's cache keeps of the built-in bust: its Avatar but the bytes, and where in
+    the file the bytes are (the BIN chunk's offset and length)."""
+    gltf: dict
+    chunk: tuple[int, int]
+    targets: tuple[MorphTarget, ...]
+    expressions: dict
+
+
 def builtin_avatar_bytes() -> bytes:
     return data("avatars").joinpath(BUILTIN).read_bytes()
 
 
 def load_avatar(path: Path | None = None) -> Avatar:
     """The built-in bust, or a user's .glb or .gltf."""
-    folder = None
     if path is None:
-        raw, source = builtin_avatar_bytes(), f"built-in {BUILTIN}"
-    else:
-        raw, source = limits.read_input(path, limits.MAX_AVATAR_BYTES, "avatar"), str(path)
+        return builtin_avatar()
+    return _avatar(limits.read_input(path, limits.MAX_AVATAR_BYTES, "avatar"), path)
+
+
+def builtin_avatar() -> Avatar:
+    """The built-in bust. Its JSON (113 KB), targets and expressions come from azeec's cache,
+    keyed by the file's size and modification time (as azeec's own code is), and of the file
+    only the BIN chunk is read: decoding the JSON and copying the chunk out of the whole
+    file were 2.5 ms of a one-sign compile."""
+    where, source = data("avatars").joinpath(BUILTIN), f"built-in {BUILTIN}"
+    if not isinstance(where, Path):      # a zipped install: no file to read a part of
+        return _avatar(where.read_bytes(), None)
+    fd = os.open(where, os.O_RDONLY)
+    try:
+        info = os.fstat(fd)
+
+        def build() -> Bust:
+            raw = os.pread(fd, info.st_size, 0)
+            whole = _avatar(raw, None)
+            _, chunk = container.split_at(raw, source)
+            return Bust(whole.gltf, chunk or (0, 0), whole.targets, whole.expressions)
+        bust = cache.cached("bust", [(BUILTIN, f"{info.st_size}\0{info.st_mtime_ns}")], build, Bust)
+        offset, length = bust.chunk
+        blob = os.pread(fd, length, offset) if length else b""
+    finally:
+        os.close(fd)
+    if len(blob) != length:     # changed since it was cached, under the same size and time
+        return _avatar(builtin_avatar_bytes(), None)
+    return Avatar(bust.gltf, blob, bust.targets, source, bust.expressions)
+
+
+def _avatar(raw: bytes, path: Path | None) -> Avatar:
+    """The Avatar in a file's bytes: a user's (path) checked before any of its numbers are
+    trusted and its buffers gathered, or the built-in bust (None)."""
+    folder = None
+    source = str(path) if path is not None else f"built-in {BUILTIN}"
     safety.raise_if(container.glb_problems(raw, source))
     gltf, chunk = container.split(raw, source)
     if path is not None:   # safety is for what azeec did not write: the bust passes it (tests/test_startup.py)

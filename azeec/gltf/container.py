@@ -83,6 +83,12 @@ def glb_problems(raw: bytes, source: str) -> list[Diagnostic]:
 def split(raw: bytes, source: str) -> tuple[dict, bytes | None]:
     """The JSON and the BIN chunk of a .glb, or the JSON of a .gltf (no chunk); E501 if
     either cannot be read."""
+    gltf, at = split_at(raw, source)
+    return gltf, (bytes(raw[at[0]:at[0] + at[1]]) if at is not None else None)
+
+
+def split_at(raw: bytes, source: str) -> tuple[dict, tuple[int, int] | None]:
+    """split, with where the BIN chunk is in raw (its offset and length) instead of its bytes."""
     def bad(why: str):
         return CompileError(diag.not_gltf(source=source, why=why))
     if raw[:4] == GLB_MAGIC:
@@ -95,13 +101,12 @@ def split(raw: bytes, source: str) -> tuple[dict, bytes | None]:
         offset, text, chunk = 12, None, None
         while offset + 8 <= length:
             size, kind = struct.unpack_from("<II", raw, offset)
-            body = raw[offset + 8: offset + 8 + size]
-            if len(body) < size:
+            if offset + 8 + size > len(raw):
                 raise bad("a chunk runs past the end of the file")
             if kind == JSON_CHUNK and text is None:
-                text = body
+                text = raw[offset + 8: offset + 8 + size]
             elif kind == BIN_CHUNK and chunk is None:
-                chunk = bytes(body)
+                chunk = (offset + 8, size)
             offset += 8 + size + (-size % 4)
         if text is None:
             raise bad("no JSON chunk")
