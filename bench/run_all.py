@@ -21,7 +21,17 @@ import latency  # noqa: E402
 import memory  # noqa: E402
 import scaling  # noqa: E402
 import size  # noqa: E402
-from _pipeline import OUT, fmt_s, machine, save  # noqa: E402
+from _pipeline import OUT, PY, fmt_s, machine, median, save, wall  # noqa: E402
+
+
+HOST_RUNS = 10
+
+
+def host_speed(runs: int = HOST_RUNS) -> float:
+    """`python -c "import numpy"`'s wall median, no target: the floor every one-process figure
+    stands on, to tell a slow host (shared cores) from a slower azeec. Quiet, this host took
+    ~75 ms; the one-sign figures move with it."""
+    return median(wall([str(PY), "-c", "import numpy"], runs))
 
 
 def verdict(ok) -> str:
@@ -30,6 +40,10 @@ def verdict(ok) -> str:
 
 def summary(results: dict) -> list[tuple[str, str, str, str]]:
     rows = []
+    host = results.get("host")
+    if isinstance(host, dict):
+        rows.append(("host: `python -c \"import numpy\"`, start / end", " / ".join(fmt_s(host[k]) for k in ("start", "end")
+                                                                              if k in host), "(context)", ""))
     lat = results.get("latency")
     if isinstance(lat, dict) and "whole_wall_s" in lat:
         rows.append(("one-sign `azeec compile`, wall median", fmt_s(lat["whole_wall_s"]), f"<= {latency.TARGET_S * 1000:g} ms",
@@ -107,6 +121,7 @@ def main() -> int:
     if not a.skip_blender:
         jobs.append(("blender_route", lambda: blender_route.run(2 if a.quick else 3), blender_route.table))
     crashed = False
+    results["host"] = {"start": host_speed()}
     for name, fn, table in jobs:
         print(f"== {name} ...", file=sys.stderr, flush=True)
         try:
@@ -118,6 +133,7 @@ def main() -> int:
             results[name] = f"crashed: {traceback.format_exc().strip().splitlines()[-1]}"
             traceback.print_exc()
         print(flush=True)
+    results["host"]["end"] = host_speed()
     if a.skip_blender:
         results["blender_route"] = {"bpy": "skipped: --skip-blender", "rows": []}
     rows = summary(results)
