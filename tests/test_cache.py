@@ -35,12 +35,33 @@ def test_cached_returns_the_stored_value_only_for_the_same_inputs(tmp_path, monk
     assert cache.cached("probe", [("in", "1")], build(2), dict) == {"value": 1}       # read back
     assert cache.cached("probe", [("in", "2")], build(3), dict) == {"value": 3}       # other inputs: built
     assert built == [1, 3]
-    assert len(list((tmp_path / "c").glob("probe-*.pickle"))) == 1                   # one entry per kind
+    assert len(list((tmp_path / "c").glob("probe-*.pickle"))) == 2                   # both inputs kept
     assert cache.cached("probe", [("in", "2")], build(4), list) == {"value": 4}       # not of the type: built
     monkeypatch.setenv("AZEEC_NO_CACHE", "1")
     assert cache.cached("probe", [("in", "2")], build(5), dict) == {"value": 5}       # off: always built
     assert cache.folder() is None
     assert built == [1, 3, 4, 5]
+
+
+def test_the_cache_keeps_the_last_entries_written_of_each_kind(tmp_path, monkeypatch):
+    """Two inputs used in turn (two avatars' plans, two Pythons, two checkouts) are each built
+    once; past KEPT_PER_KIND entries of a kind the earliest written go, other kinds stay."""
+    monkeypatch.setenv("AZEEC_CACHE_DIR", str(tmp_path / "c"))
+    built = []
+
+    def get(kind, value):
+        return cache.cached(kind, [("in", str(value))], lambda: built.append((kind, value)) or [value], list)
+    for _ in range(3):
+        assert get("probe", "a") == ["a"] and get("probe", "b") == ["b"]
+    assert built == [("probe", "a"), ("probe", "b")]
+    get("other", 0)
+    for value in range(KEPT := cache.KEPT_PER_KIND):
+        get("probe", value)
+        os.utime(next((tmp_path / "c").glob(f"{cache.entry('probe', [('in', str(value))])}.pickle")),
+                 ns=(0, (10 + value) * 10**18))           # written in this order, whatever the clock's grain
+    names = {p.name for p in (tmp_path / "c").glob("probe-*.pickle")}
+    assert names == {f"{cache.entry('probe', [('in', str(v))])}.pickle" for v in range(KEPT)}
+    assert get("other", 0) == [0] and built.count(("other", 0)) == 1
 
 
 def test_this_test_session_has_a_cache_of_its_own(compile_azee):
@@ -93,7 +114,8 @@ def test_the_cached_bust_is_the_bust_its_file_holds(tmp_path, monkeypatch):
     os.utime(copy / avatars.BUILTIN, ns=(0, 10**18))
     monkeypatch.setattr(avatars, "data", lambda folder: copy)
     assert fields(avatars.builtin_avatar()) == fields(whole)
-    assert entry not in {p.name for p in (tmp_path / "c").glob("bust-*.pickle")}    # rebuilt for the new time
+    entries = {p.name for p in (tmp_path / "c").glob("bust-*.pickle")}
+    assert entry in entries and len(entries) == 2                                     # built anew for the new time
 
 
 def test_the_code_stamp_changes_with_any_edit_of_a_module(tmp_path):

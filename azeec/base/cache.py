@@ -97,6 +97,7 @@ def cached(kind: str, inputs: Inputs, build: Callable[[], T], of_type: type) -> 
 
 TAG = 32
 MAX_ENTRY_BYTES = 64 * 1024 * 1024
+KEPT_PER_KIND = 4          # entries of one kind kept, the last written
 
 
 def _private(where: Path, create: bool) -> bytes | None:
@@ -180,14 +181,26 @@ def store(name: str, value) -> None:
                 pass
 
 
+
 def _prune(where: Path, name: str) -> None:
-    """Remove older entries of the same kind: the cache keeps one of each (and no grammar
-    tables in lark's own files, as azeec 0.2.0 kept them)."""
+    """Remove the entries of the same kind written before the KEPT_PER_KIND last (and every
+    grammar table in lark's own files, as azeec 0.2.0 kept them). More than one: two
+    avatars, two Pythons or two checkouts used in turn would otherwise each rebuild, on every
+    run, the entry the other's run replaced."""
     kind = name.rsplit("-", 1)[0]
-    for suffix in (".pickle", ".lark"):
-        for old in where.glob(f"{kind}-*{suffix}"):
-            if old.name != f"{name}{suffix}" and old.name[len(kind) + 1:-len(suffix)].isalnum():
-                try:
-                    old.unlink()
-                except OSError:
-                    pass
+
+    def of_kind(suffix: str) -> list[Path]:
+        return [old for old in where.glob(f"{kind}-*{suffix}")
+                if old.name != f"{name}{suffix}" and old.name[len(kind) + 1:-len(suffix)].isalnum()]
+    written = []
+    for old in of_kind(".pickle"):
+        try:
+            written.append((old.stat().st_mtime_ns, old.name, old))
+        except OSError:
+            pass
+    written.sort(reverse=True)
+    for old in [old for _, _, old in written[KEPT_PER_KIND - 1:]] + of_kind(".lark"):
+        try:
+            old.unlink()
+        except OSError:
+            pass
