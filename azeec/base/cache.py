@@ -181,7 +181,6 @@ def store(name: str, value) -> None:
                 pass
 
 
-
 def _prune(where: Path, name: str) -> None:
     """Remove the entries of the same kind written before the KEPT_PER_KIND last (and every
     grammar table in lark's own files, as azeec 0.2.0 kept them). More than one: two

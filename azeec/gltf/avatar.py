@@ -82,11 +82,9 @@ def builtin_avatar() -> Avatar:
     try:
         info = os.fstat(fd)
 
-        def build() -> Bust:
-            raw = os.pread(fd, info.st_size, 0)
-            whole = _avatar(raw, None)
-            _, chunk = container.split_at(raw, source)
-            return Bust(whole.gltf, chunk or (0, 0), whole.targets, whole.expressions)
+        def build() -> Bust:     # the bust's one buffer is its BIN chunk (tests/test_cache.py)
+            gltf, chunk = container.split_at(os.pread(fd, info.st_size, 0), source)
+            return Bust(gltf, chunk or (0, 0), morph_targets(gltf), vrm_expressions(gltf))
         bust = cache.cached("bust", [(BUILTIN, f"{info.st_size}\0{info.st_mtime_ns}")], build, Bust)
         offset, length = bust.chunk
         blob = os.pread(fd, length, offset) if length else b""
