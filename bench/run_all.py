@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import time
 import traceback
@@ -27,11 +28,14 @@ from _pipeline import OUT, PY, fmt_s, machine, median, save, wall  # noqa: E402
 HOST_RUNS = 10
 
 
-def host_speed(runs: int = HOST_RUNS) -> float:
+def host_speed(runs: int = HOST_RUNS) -> float | None:
     """`python -c "import numpy"`'s wall median, no target: the floor every one-process figure
     stands on, to tell a slow host (shared cores) from a slower azeec. Quiet, this host took
-    ~75 ms; the one-sign figures move with it."""
-    return median(wall([str(PY), "-c", "import numpy"], runs))
+    ~75-90 ms; the one-sign figures move with it. None if it could not be run."""
+    try:
+        return median(wall([str(PY), "-c", "import numpy"], runs))
+    except (OSError, subprocess.CalledProcessError):
+        return None
 
 
 def verdict(ok) -> str:
@@ -42,8 +46,9 @@ def summary(results: dict) -> list[tuple[str, str, str, str]]:
     rows = []
     host = results.get("host")
     if isinstance(host, dict):
-        rows.append(("host: `python -c \"import numpy\"`, start / end", " / ".join(fmt_s(host[k]) for k in ("start", "end")
-                                                                              if k in host), "(context)", ""))
+        rows.append(("host: `python -c \"import numpy\"`, start / end",
+                     " / ".join(fmt_s(host[k]) if host[k] is not None else "failed" for k in ("start", "end") if k in host),
+                     "(context)", ""))
     lat = results.get("latency")
     if isinstance(lat, dict) and "whole_wall_s" in lat:
         rows.append(("one-sign `azeec compile`, wall median", fmt_s(lat["whole_wall_s"]), f"<= {latency.TARGET_S * 1000:g} ms",

@@ -61,6 +61,9 @@ def test_the_cache_keeps_the_last_entries_written_of_each_kind(tmp_path, monkeyp
                  ns=(0, (10 + value) * 10**18))           # written in this order, whatever the clock's grain
     names = {p.name for p in (tmp_path / "c").glob("probe-*.pickle")}
     assert names == {f"{cache.entry('probe', [('in', str(v))])}.pickle" for v in range(KEPT)}
+    (tmp_path / "c" / "probe-0123abcd.lark").write_text("tables as azeec 0.2.0 kept them")
+    get("probe", "new")
+    assert not list((tmp_path / "c").glob("probe-*.lark")) and len(list((tmp_path / "c").glob("probe-*.pickle"))) == KEPT
     assert get("other", 0) == [0] and built.count(("other", 0)) == 1
 
 
@@ -103,7 +106,11 @@ def test_the_cached_bust_is_the_bust_its_file_holds(tmp_path, monkeypatch):
 
     def fields(a):
         return a.gltf, bytes(a.blob), [(t.node, t.mesh, t.names) for t in a.targets], a.source, a.expressions
-    first, second = avatars.builtin_avatar(), avatars.builtin_avatar()
+    first = avatars.builtin_avatar()
+    with monkeypatch.context() as read_back:       # the entry exists: the file is not decoded again
+        for name in ("_read", "_avatar", "builtin_avatar_bytes"):
+            read_back.setattr(avatars, name, lambda *args: pytest.fail("the bust was decoded again"))
+        second = avatars.builtin_avatar()
     assert fields(first) == fields(second) == fields(whole) and len(whole.blob) > 1_000_000
     assert len(whole.gltf["accessors"]) > 100 and len(whole.targets[0].names) >= 94
     assert [p.name.split("-")[0] for p in (tmp_path / "c").glob("bust-*.pickle")] == ["bust"]
@@ -116,6 +123,27 @@ def test_the_cached_bust_is_the_bust_its_file_holds(tmp_path, monkeypatch):
     assert fields(avatars.builtin_avatar()) == fields(whole)
     entries = {p.name for p in (tmp_path / "c").glob("bust-*.pickle")}
     assert entry in entries and len(entries) == 2                                     # built anew for the new time
+
+
+@pytest.mark.parametrize("damage", ["cut after the JSON chunk", "cut inside the BIN chunk", "a wrong length"])
+def test_a_damaged_built_in_bust_is_an_error_not_a_broken_file(tmp_path, monkeypatch, damage):
+    """The bust's entry is built with the checks a GLB always gets (E503), so a damaged copy
+    is refused as it was before the entry existed, and nothing is cached for it."""
+    import struct
+    from azeec.base.diagnostics import CompileError
+    from azeec.gltf import avatar as avatars
+    monkeypatch.setenv("AZEEC_CACHE_DIR", str(tmp_path / "c"))
+    raw = avatars.builtin_avatar_bytes()
+    json_length, = struct.unpack_from("<I", raw, 12)
+    broken = {"cut after the JSON chunk": raw[:20 + json_length], "cut inside the BIN chunk": raw[:-1000],
+              "a wrong length": raw[:8] + struct.pack("<I", len(raw) + 4) + raw[12:]}[damage]
+    (tmp_path / avatars.BUILTIN).write_bytes(broken)
+    monkeypatch.setattr(avatars, "data", lambda folder: tmp_path)
+    for _ in range(2):
+        with pytest.raises(CompileError) as raised:
+            avatars.builtin_avatar()
+        assert [d.code for d in raised.value.diagnostics] == ["E503"]
+    assert not list((tmp_path / "c").glob("bust-*.pickle"))
 
 
 def test_the_code_stamp_changes_with_any_edit_of_a_module(tmp_path):

@@ -160,7 +160,9 @@ def _kept() -> dict:
 
 def keep_compiled() -> None:
     """Write what this run compiled back to the cache, if it compiled anything new, beside
-    what the cache holds by now (a `-j` run's workers and the parent each write theirs)."""
+    what the cache holds by now (a `-j` run's workers and the parent each write theirs). No
+    lock: two writers at once may drop each other's new texts, which the next run compiles
+    and keeps."""
     global _new
     if _new and _codes is not None:
         cache.store(_entry(), marshal.dumps({**_kept(), **_codes}))

@@ -54,7 +54,7 @@ class Bust:
     """What azeec's cache keeps of the built-in bust: its Avatar but the bytes, and where in
     the file the bytes are (the BIN chunk's offset and length)."""
     gltf: dict
-    chunk: tuple[int, int]
+    chunk: tuple[int, int] | None       # None: its buffer is not one span of the file, which is read whole
     targets: tuple[MorphTarget, ...]
     expressions: dict
 
@@ -82,15 +82,16 @@ def builtin_avatar() -> Avatar:
     try:
         info = os.fstat(fd)
 
-        def build() -> Bust:     # the bust's one buffer is its BIN chunk (tests/test_cache.py)
-            gltf, chunk = container.split_at(os.pread(fd, info.st_size, 0), source)
-            return Bust(gltf, chunk or (0, 0), morph_targets(gltf), vrm_expressions(gltf))
+        def build() -> Bust:     # read whole once, as a user's avatar is but for the safety checks
+            raw = os.pread(fd, info.st_size, 0)
+            whole, at = _read(raw, None)
+            span = at if at is not None and whole.blob == raw[at[0]:at[0] + at[1]] else None
+            return Bust(whole.gltf, span, whole.targets, whole.expressions)
         bust = cache.cached("bust", [(BUILTIN, f"{info.st_size}\0{info.st_mtime_ns}")], build, Bust)
-        offset, length = bust.chunk
-        blob = os.pread(fd, length, offset) if length else b""
+        blob = os.pread(fd, bust.chunk[1], bust.chunk[0]) if bust.chunk is not None else None
     finally:
         os.close(fd)
-    if len(blob) != length:     # changed since it was cached, under the same size and time
+    if blob is None or len(blob) != bust.chunk[1]:   # changed since it was cached, under the same size and time
         return _avatar(builtin_avatar_bytes(), None)
     return Avatar(bust.gltf, blob, bust.targets, source, bust.expressions)
 
@@ -98,10 +99,16 @@ def builtin_avatar() -> Avatar:
 def _avatar(raw: bytes, path: Path | None) -> Avatar:
     """The Avatar in a file's bytes: a user's (path) checked before any of its numbers are
     trusted and its buffers gathered, or the built-in bust (None)."""
+    return _read(raw, path)[0]
+
+
+def _read(raw: bytes, path: Path | None) -> tuple[Avatar, tuple[int, int] | None]:
+    """_avatar, and where in raw its BIN chunk is (offset, length; None for a .gltf)."""
     folder = None
     source = str(path) if path is not None else f"built-in {BUILTIN}"
     safety.raise_if(container.glb_problems(raw, source))
-    gltf, chunk = container.split(raw, source)
+    gltf, at = container.split_at(raw, source)
+    chunk = bytes(raw[at[0]:at[0] + at[1]]) if at is not None else None
     if path is not None:   # safety is for what azeec did not write: the bust passes it (tests/test_startup.py)
         safety.raise_if(safety.check_schema(gltf, source))
         safety.raise_if(safety.check_uris(gltf, source) + safety.check_ranges(
@@ -118,7 +125,7 @@ def _avatar(raw: bytes, path: Path | None) -> Avatar:
             os.close(folder)
     if path is not None:
         safety.raise_if(safety.check_ranges(gltf, [len(blob)], source))
-    return Avatar(gltf, blob, morph_targets(gltf), source, vrm_expressions(gltf))
+    return Avatar(gltf, blob, morph_targets(gltf), source, vrm_expressions(gltf)), at
 
 
 def morph_targets(gltf: dict) -> tuple[MorphTarget, ...]:
