@@ -67,6 +67,23 @@ def test_the_cache_keeps_the_last_entries_written_of_each_kind(tmp_path, monkeyp
     assert get("other", 0) == [0] and built.count(("other", 0)) == 1
 
 
+def test_update_adds_to_an_entry_one_process_at_a_time(tmp_path, monkeypatch):
+    """Processes that each add to one entry at once (as a `-j` run's workers add the record
+    code they compiled) lose none of each other's additions."""
+    script = (
+        "import sys\n"
+        "from azeec.base import cache\n"
+        "for i in range(25):\n"
+        "    cache.update('probe-0123abcd', lambda v: (v if isinstance(v, list) else []) + [(sys.argv[1], i)])\n")
+    env = {k: v for k, v in os.environ.items() if k != "AZEEC_NO_CACHE"} | {"AZEEC_CACHE_DIR": str(tmp_path / "c")}
+    procs = [subprocess.Popen([sys.executable, "-c", script, str(n)], env=env) for n in range(4)]
+    assert [p.wait(timeout=120) for p in procs] == [0, 0, 0, 0]
+    monkeypatch.setenv("AZEEC_CACHE_DIR", str(tmp_path / "c"))
+    added = cache.load("probe-0123abcd")
+    assert sorted(added) == sorted((str(n), i) for n in range(4) for i in range(25))
+    assert oct((tmp_path / "c" / "lock").stat().st_mode & 0o777) == "0o600"
+
+
 def test_this_test_session_has_a_cache_of_its_own(compile_azee):
     if conftest.SESSION_CACHE is None:     # the developer chose one (AZEEC_CACHE_DIR): it is kept
         assert os.environ["AZEEC_CACHE_DIR"] and cache.folder() == cache.Path(os.environ["AZEEC_CACHE_DIR"])

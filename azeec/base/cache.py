@@ -181,6 +181,27 @@ def store(name: str, value) -> None:
                 pass
 
 
+def update(name: str, merge: Callable[[object], object]) -> None:
+    """store(name, merge(load(name))), one process at a time: under an advisory lock on the
+    folder's `lock` file, so that the workers of a `-j` run, each adding to one entry, do not
+    drop each other's additions."""
+    where = folder()
+    if where is None or _private(where, create=True) is None:
+        return
+    try:
+        fd = os.open(where / "lock", os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o600)
+    except OSError:
+        return
+    try:
+        import fcntl   # lazy: only a run that adds to an entry locks (-X importtime: 0.7 ms of every start)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        store(name, merge(load(name)))
+    except (ImportError, OSError):   # no advisory locks here: as store, nothing is written
+        pass
+    finally:
+        os.close(fd)
+
+
 def _prune(where: Path, name: str) -> None:
     """Remove the entries of the same kind written before the KEPT_PER_KIND last (and every
     grammar table in lark's own files, as azeec 0.2.0 kept them). More than one: two

@@ -150,9 +150,13 @@ def compiled() -> dict:
 
 
 def _kept() -> dict:
-    kept = cache.load(_entry())
+    return _codes_in(cache.load(_entry()))
+
+
+def _codes_in(entry) -> dict:
+    """The code a records entry holds, by text ({} for anything else)."""
     try:
-        kept = marshal.loads(kept) if isinstance(kept, bytes) else None
+        kept = marshal.loads(entry) if isinstance(entry, bytes) else None
     except (ValueError, EOFError, TypeError):
         kept = None
     return kept if isinstance(kept, dict) else {}
@@ -160,10 +164,10 @@ def _kept() -> dict:
 
 def keep_compiled() -> None:
     """Write what this run compiled back to the cache, if it compiled anything new, beside
-    what the cache holds by now (a `-j` run's workers and the parent each write theirs). No
-    lock: two writers at once may drop each other's new texts, which the next run compiles
-    and keeps."""
+    what the cache holds by then (a `-j` run's workers and the parent each add theirs, one
+    at a time)."""
     global _new
     if _new and _codes is not None:
-        cache.store(_entry(), marshal.dumps({**_kept(), **_codes}))
+        codes = dict(_codes)
+        cache.update(_entry(), lambda entry: marshal.dumps({**_codes_in(entry), **codes}))
         _new = False
