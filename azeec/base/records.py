@@ -145,12 +145,8 @@ def compiled() -> dict:
     cache kept from earlier runs."""
     global _codes
     if _codes is None:
-        _codes = _kept()
+        _codes = _codes_in(cache.load(_entry()))
     return _codes
-
-
-def _kept() -> dict:
-    return _codes_in(cache.load(_entry()))
 
 
 def _codes_in(entry) -> dict:
@@ -168,6 +164,5 @@ def keep_compiled() -> None:
     at a time)."""
     global _new
     if _new and _codes is not None:
-        codes = dict(_codes)
-        cache.update(_entry(), lambda entry: marshal.dumps({**_codes_in(entry), **codes}))
+        cache.update(_entry(), lambda entry: marshal.dumps({**_codes_in(entry), **_codes}))
         _new = False

@@ -85,7 +85,7 @@ def builtin_avatar() -> Avatar:
         def build() -> Bust:     # read whole once, as a user's avatar is but for the safety checks
             raw = os.pread(fd, info.st_size, 0)
             whole, at = _read(raw, None)
-            span = at if at is not None and whole.blob == raw[at[0]:at[0] + at[1]] else None
+            span = at if at is not None and whole.blob == container.chunk_at(raw, at) else None
             return Bust(whole.gltf, span, whole.targets, whole.expressions)
         bust = cache.cached("bust", [(BUILTIN, f"{info.st_size}\0{info.st_mtime_ns}")], build, Bust)
         blob = os.pread(fd, bust.chunk[1], bust.chunk[0]) if bust.chunk is not None else None
@@ -108,7 +108,7 @@ def _read(raw: bytes, path: Path | None) -> tuple[Avatar, tuple[int, int] | None
     source = str(path) if path is not None else f"built-in {BUILTIN}"
     safety.raise_if(container.glb_problems(raw, source))
     gltf, at = container.split_at(raw, source)
-    chunk = bytes(raw[at[0]:at[0] + at[1]]) if at is not None else None
+    chunk = container.chunk_at(raw, at)
     if path is not None:   # safety is for what azeec did not write: the bust passes it (tests/test_startup.py)
         safety.raise_if(safety.check_schema(gltf, source))
         safety.raise_if(safety.check_uris(gltf, source) + safety.check_ranges(

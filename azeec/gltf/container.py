@@ -84,7 +84,12 @@ def split(raw: bytes, source: str) -> tuple[dict, bytes | None]:
     """The JSON and the BIN chunk of a .glb, or the JSON of a .gltf (no chunk); E501 if
     either cannot be read."""
     gltf, at = split_at(raw, source)
-    return gltf, (bytes(raw[at[0]:at[0] + at[1]]) if at is not None else None)
+    return gltf, chunk_at(raw, at)
+
+
+def chunk_at(raw: bytes, at: tuple[int, int] | None) -> bytes | None:
+    """The bytes of the chunk split_at found at `at` (None for none)."""
+    return bytes(raw[at[0]:at[0] + at[1]]) if at is not None else None
 
 
 def split_at(raw: bytes, source: str) -> tuple[dict, tuple[int, int] | None]:
