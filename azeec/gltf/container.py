@@ -7,8 +7,7 @@ relative paths inside the file's own folder, opened without following links; abs
 paths, schemes and `..` that escape are refused, E502), gathering every buffer and image
 into buffer 0, and decoding accessors (component types, normalized integers as
 KHR_mesh_quantization stores them, byteStride, sparse). The checks on an untrusted
-document's JSON and ranges are safety's; load_avatar runs them between these steps.
-"""
+document's JSON and ranges are safety's; load_avatar runs them between these steps."""
 from __future__ import annotations
 
 import json
@@ -81,15 +80,9 @@ def glb_problems(raw: bytes, source: str) -> list[Diagnostic]:
 
 
 def split(raw: bytes, source: str) -> tuple[dict, bytes | None]:
-    """The JSON and the BIN chunk of a .glb, or the JSON of a .gltf (no chunk); E501 if
-    either cannot be read."""
+    """The JSON and BIN chunk of a .glb, or a .gltf's JSON (no chunk); E501 if unreadable."""
     gltf, at = split_at(raw, source)
     return gltf, chunk_at(raw, at)
-
-
-def chunk_at(raw: bytes, at: tuple[int, int] | None) -> bytes | None:
-    """The bytes of the chunk split_at found at `at` (None for none)."""
-    return bytes(raw[at[0]:at[0] + at[1]]) if at is not None else None
 
 
 def split_at(raw: bytes, source: str) -> tuple[dict, tuple[int, int] | None]:
@@ -129,6 +122,11 @@ def split_at(raw: bytes, source: str) -> tuple[dict, tuple[int, int] | None]:
     if not str(gltf["asset"].get("version", "")).startswith("2."):
         raise bad(f"glTF version {gltf['asset'].get('version')!r}, azeec reads 2.x")
     return gltf, chunk
+
+
+def chunk_at(raw: bytes, at: tuple[int, int] | None) -> bytes | None:
+    """The bytes of the chunk split_at found at `at` (None for none)."""
+    return bytes(raw[at[0]:at[0] + at[1]]) if at is not None else None
 
 
 def _no_constant(name: str):
